@@ -1,0 +1,189 @@
+"""`gpal` command line: the subcommands the Snakemake rules (and users) call.
+
+Only this module touches argv, paths and exit codes. Every known failure is a
+one-line message on stderr naming the problem and the fix, with exit status 2,
+and nothing is written.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from collections.abc import Sequence
+from dataclasses import fields, replace
+from pathlib import Path
+from typing import NoReturn
+
+from gpal.gp import FitSettings
+
+EXIT_USAGE = 2
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse, but errors are one line (no usage dump) and name the allowed values."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(EXIT_USAGE, f"{self.prog}: error: {message} (see --help)\n")
+
+
+def _fail(message: str) -> NoReturn:
+    print(f"gpal: error: {message}", file=sys.stderr)
+    raise SystemExit(EXIT_USAGE)
+
+
+def _settings_from_json(text: str | None) -> dict[str, object]:
+    """Trial settings given as JSON: n0, budget_fraction, base_seed, variance_stop, fit."""
+    if not text:
+        return {}
+    try:
+        settings = json.loads(text)
+    except json.JSONDecodeError as err:
+        _fail(f"--settings-json is not valid JSON ({err.msg}): pass a JSON object")
+    if not isinstance(settings, dict):
+        _fail("--settings-json must be a JSON object")
+    allowed = {"n0", "budget_fraction", "base_seed", "variance_stop", "fit"}
+    unknown = sorted(set(settings) - allowed)
+    if unknown:
+        _fail(f"--settings-json has unknown key(s) {unknown}: allowed are {sorted(allowed)}")
+    fit = settings.get("fit", {})
+    fit_names = {f.name for f in fields(FitSettings)}
+    if not isinstance(fit, dict) or set(fit) - fit_names:
+        _fail(f"--settings-json 'fit' must be an object with keys among {sorted(fit_names)}")
+    return settings
+
+
+def _load_surface(args: argparse.Namespace):  # -> Surface
+    from gpal.storage import read_surface
+    from gpal.surfaces import CATALOG, build_surface, find_raw_files
+
+    if args.surface_file:
+        surface = read_surface(Path(args.surface_file))
+        if surface.name != args.surface:
+            _fail(f"{args.surface_file} holds surface {surface.name!r}, not {args.surface!r}")
+        return surface
+    if args.surface not in CATALOG:
+        _fail(f"unknown surface {args.surface!r}: use one of {', '.join(CATALOG)}")
+    spec = CATALOG[args.surface]
+    if getattr(args, "noise_model", None):
+        spec = replace(spec, noise_model=args.noise_model)
+    raw_files = None
+    if spec.kind == "lunar":
+        raw_dir = args.raw_dir or os.environ.get("GPAL_RAW_MIRROR")
+        if not raw_dir:
+            _fail(f"surface {args.surface} is built from rasters: pass --raw-dir DIR")
+        raw_files = find_raw_files(Path(raw_dir), spec)
+    return build_surface(spec, raw_files)
+
+
+class _ProgressLine:
+    """One stderr line per 10 % of the budget."""
+
+    def __init__(self, label: str) -> None:
+        self.label = label
+        self.started = time.perf_counter()
+        self.next_decile = 1
+
+    def __call__(self, done: int, total: int) -> None:
+        while done * 10 >= self.next_decile * total and self.next_decile <= 10:
+            elapsed = time.perf_counter() - self.started
+            print(
+                f"{self.label}: {done}/{total} samples ({self.next_decile * 10}%), {elapsed:.1f} s",
+                file=sys.stderr,
+                flush=True,
+            )
+            self.next_decile += 1
+
+
+def cmd_trial(args: argparse.Namespace) -> None:
+    from gpal.simulate import TrialConfig, run_trial
+    from gpal.storage import write_trace
+
+    _check_writable(Path(args.out))
+    settings = _settings_from_json(args.settings_json)
+    fit = FitSettings(**{**settings.pop("fit", {}), "mode": args.fit})  # type: ignore[arg-type]
+    config = TrialConfig(
+        surface=args.surface,
+        strategy=args.strategy,
+        horizon=args.horizon,
+        seed=args.seed,
+        fit=fit,
+        **settings,  # type: ignore[arg-type]
+    )
+    surface = _load_surface(args)
+    label = f"{args.surface}/{args.strategy}/h={args.horizon}/seed={args.seed}"
+    trace = run_trial(surface, config, progress=_ProgressLine(label))
+    write_trace(trace, Path(args.out), {**config.as_dict(), "surface_info": surface.describe()})
+    print(f"{label}: wrote {len(trace)} rows to {args.out}", file=sys.stderr)
+
+
+def cmd_grid_surface(args: argparse.Namespace) -> None:
+    from gpal.storage import write_surface
+
+    _check_writable(Path(args.out))
+    surface = _load_surface(args)
+    write_surface(surface, Path(args.out))
+    print(f"{surface.name}: {surface.size} cells -> {args.out}", file=sys.stderr)
+
+
+def _check_writable(path: Path) -> None:
+    """Refuse early (before any work) if the output folder cannot be created or written."""
+    parent = path.parent if str(path.parent) else Path(".")
+    probe = parent
+    while not probe.exists():
+        probe = probe.parent
+    if not os.access(probe, os.W_OK | os.X_OK):
+        _fail(f"output folder {parent} is not writable: choose another --out")
+
+
+def _add_surface_args(parser: argparse.ArgumentParser) -> None:
+    from gpal.surfaces import NOISE_MODELS
+
+    parser.add_argument("--surface", required=True, help="surface name, e.g. parabola, lunar_6km")
+    parser.add_argument("--raw-dir", help="folder holding the raw LAMP/DEM rasters (recursive)")
+    parser.add_argument("--surface-file", help="a gridded surface file from `gpal grid-surface`")
+    parser.add_argument(
+        "--noise-model",
+        choices=[m for m in NOISE_MODELS if m != "none"],
+        help="override the noisy benchmark's noise model (default gaussian)",
+    )
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from gpal.strategies import REGISTRY
+
+    parser = _Parser(prog="gpal", description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    trial = sub.add_parser("trial", help="run one (surface, strategy, horizon, seed) trial")
+    _add_surface_args(trial)
+    trial.add_argument("--strategy", required=True, choices=sorted(REGISTRY))
+    trial.add_argument("--horizon", required=True, help="cells (Chebyshev) or 'global'")
+    trial.add_argument("--seed", required=True, type=int)
+    trial.add_argument("--out", required=True, help="trace Parquet file to write")
+    trial.add_argument("--fit", choices=("paper", "fast"), default="paper")
+    trial.add_argument("--settings-json", help="JSON: n0, budget_fraction, base_seed, fit, ...")
+    trial.set_defaults(func=cmd_trial)
+
+    grid = sub.add_parser("grid-surface", help="write one gridded surface to Parquet")
+    _add_surface_args(grid)
+    grid.add_argument("--out", required=True)
+    grid.set_defaults(func=cmd_grid_surface)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> None:
+    import torch
+
+    torch.set_num_threads(1)  # one core per job; Snakemake runs jobs side by side
+    args = build_parser().parse_args(argv)
+    try:
+        args.func(args)
+    except ValueError as err:  # every gpal error class is a ValueError with a one-line fix
+        _fail(str(err).splitlines()[0])
+
+
+if __name__ == "__main__":
+    main()

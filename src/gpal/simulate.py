@@ -1,0 +1,241 @@
+"""One trial: initial random walk, then ask the strategy, move, sample, update the GP.
+
+The loop follows ALGORITHM.md "One trial": budget ``n_max = ceil(fraction * N)``,
+no cell sampled twice, Euclidean distances, the first model fitted at ``n0``
+samples, and one trace row per sample with every per-row quantity.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+import pandas as pd
+
+from gpal.gp import FitRecord, FitSettings, GridPosterior, Learner
+from gpal.seeding import stream
+from gpal.strategies import StepView, make_strategy, parse_horizon
+from gpal.surfaces import Surface
+
+Progress = Callable[[int, int], None]
+
+
+class TrialConfigError(ValueError):
+    """An invalid trial setting; the message names the setting and the allowed values."""
+
+
+@dataclass(frozen=True)
+class TrialConfig:
+    """Everything that defines one trial besides the surface's data."""
+
+    surface: str
+    strategy: str
+    horizon: str
+    seed: int
+    base_seed: int = 0
+    n0: int = 10
+    budget_fraction: float = 0.5
+    variance_stop: float | None = None
+    fit: FitSettings = field(default_factory=FitSettings)
+
+    def __post_init__(self) -> None:
+        parse_horizon(self.strategy, self.horizon)
+        if self.seed < 0:
+            raise TrialConfigError(f"seed {self.seed} is negative: use an integer >= 0")
+        if not 0 < self.budget_fraction <= 1:
+            raise TrialConfigError(
+                f"budget_fraction {self.budget_fraction} is outside (0, 1]: use e.g. 0.5"
+            )
+        if self.n0 < 1:
+            raise TrialConfigError(f"n0 {self.n0} must be >= 1 (the paper uses 10)")
+        if self.fit.mode not in ("paper", "fast"):
+            raise TrialConfigError(f"fit mode {self.fit.mode!r} is unknown: use paper or fast")
+
+    def as_dict(self) -> dict[str, object]:
+        return asdict(self)
+
+
+def budget(config: TrialConfig, n_valid: int) -> int:
+    """n_max = ceil(fraction * N), the same for every strategy."""
+    return math.ceil(config.budget_fraction * n_valid)
+
+
+class _Rover:
+    """Position, visited set and odometry of one rover on one surface."""
+
+    def __init__(self, surface: Surface) -> None:
+        self.grid = surface.grid
+        self.visited = ~np.isfinite(surface.truth)  # invalid cells are never sampled
+        self.cells: list[int] = []
+        self.distance_cum = 0.0
+        self.distance_3d_cum = 0.0
+        self.elevation = surface.elevation
+
+    @property
+    def position(self) -> int | None:
+        return self.cells[-1] if self.cells else None
+
+    def view(self, horizon: int | None, posterior: GridPosterior | None) -> StepView:
+        return StepView(
+            grid=self.grid,
+            position=self.position,  # type: ignore[arg-type]
+            visited=self.visited,
+            horizon=horizon,
+            mean=posterior.mean if posterior is not None else None,
+            variance=posterior.variance if posterior is not None else None,
+        )
+
+    def move_to(self, cell: int) -> float:
+        if self.visited[cell]:
+            raise RuntimeError(f"cell {cell} chosen twice; a strategy must pick unvisited cells")
+        step = 0.0
+        if self.cells:
+            step = self.grid.distance(self.cells[-1], cell)
+            if self.elevation is not None:
+                dz = self.elevation[cell] - self.elevation[self.cells[-1]]
+                self.distance_3d_cum += math.hypot(step, dz)
+        self.distance_cum += step
+        self.cells.append(int(cell))
+        self.visited[cell] = True
+        return step
+
+    def random_walk_step(self, rng: np.random.Generator) -> int:
+        """A uniformly chosen unvisited 8-neighbour, else the nearest unvisited cell."""
+        assert self.position is not None
+        free = self.grid.neighbours(self.position)
+        free = free[~self.visited[free]]
+        if free.size:
+            return int(rng.choice(free))
+        nearest = self.view(1, None).nearest_unvisited()
+        assert nearest is not None
+        return nearest
+
+
+def _rmse(a: np.ndarray, b: np.ndarray) -> float:
+    return float(np.sqrt(np.mean((a - b) ** 2))) if a.size else float("nan")
+
+
+def _model_columns(
+    surface: Surface,
+    observed: np.ndarray,
+    rover: _Rover,
+    horizon: int | None,
+    posterior: GridPosterior,
+    record: FitRecord,
+) -> dict[str, object]:
+    """Every model-derived quantity of one trace row."""
+    valid = np.isfinite(surface.truth)
+    mean, var = posterior.mean, posterior.variance
+    local = surface.grid.within(rover.position, horizon)  # type: ignore[arg-type]
+    local = local[valid[local]]
+    unvisited = valid & ~rover.visited
+    hp = record.hyperparameters
+    masked_mean = np.where(valid, mean, np.inf)
+    return {
+        "rmse_true": _rmse(mean[valid], surface.truth[valid]),
+        "rmse_obs": _rmse(mean[valid], observed[valid]),
+        "rmse_local": _rmse(mean[local], surface.truth[local]),
+        "rmse_unvisited": _rmse(mean[unvisited], surface.truth[unvisited]),
+        "var_mean": float(np.mean(var[valid])),
+        "var_max": float(np.max(var[valid])),
+        "var_mean_local": float(np.mean(var[local])),
+        "var_max_local": float(np.max(var[local])),
+        "loo_rmse": float(np.sqrt(np.mean(posterior.loo_residuals() ** 2))),
+        "constant": hp.constant,
+        "noise": hp.noise,
+        "outputscale": hp.outputscale,
+        "lengthscale1": hp.lengthscale1,
+        "lengthscale2": hp.lengthscale2,
+        "nll": record.nll,
+        "jitter": record.jitter,
+        "refit": record.refit,
+        "pred_argmin_cell": int(np.argmin(masked_mean)),
+        "pred_argmin_x1": float(surface.grid.coords[int(np.argmin(masked_mean)), 0]),
+        "pred_argmin_x2": float(surface.grid.coords[int(np.argmin(masked_mean)), 1]),
+        "fit_seconds": record.seconds,
+    }
+
+
+def run_trial(
+    surface: Surface, config: TrialConfig, progress: Progress | None = None
+) -> pd.DataFrame:
+    """Run one trial and return its trace, one row per sample (see ``storage.TRACE_SCHEMA``)."""
+    if config.surface != surface.name:
+        raise TrialConfigError(
+            f"config is for surface {config.surface!r} but the surface is {surface.name!r}"
+        )
+    horizon = parse_horizon(config.strategy, config.horizon)
+    strategy = make_strategy(config.strategy, surface.grid, horizon)
+    observed = surface.observed(stream(config.base_seed, surface.name, config.seed, "noise"))
+    walk_rng = stream(config.base_seed, surface.name, config.seed, "walk")
+    n_valid = int(np.isfinite(surface.truth).sum())
+    n_max = budget(config, n_valid)
+    if strategy.science_driven and config.n0 > n_max:
+        raise TrialConfigError(
+            f"n0 = {config.n0} exceeds the budget of {n_max} samples on {surface.name} "
+            f"({n_valid} cells x budget_fraction {config.budget_fraction}): lower n0"
+        )
+    rover = _Rover(surface)
+    learner = Learner(surface.grid.coords, n_max, config.fit)
+    rows: list[dict[str, object]] = []
+    posterior: GridPosterior | None = None
+
+    while len(rover.cells) < n_max:
+        started = time.perf_counter()
+        n = len(rover.cells)
+        in_walk = strategy.science_driven and n < config.n0
+        if in_walk:
+            if n == 0:
+                cell = int(walk_rng.choice(np.flatnonzero(~rover.visited)))
+            else:
+                cell = rover.random_walk_step(walk_rng)
+        else:
+            chosen = strategy.next_cell(rover.view(horizon, posterior))
+            if chosen is None:
+                break
+            cell = chosen
+        step = rover.move_to(cell)
+        row: dict[str, object] = {
+            "step": n,
+            "phase": "init" if n < config.n0 else "explore",
+            "cell": cell,
+            "x1": float(surface.grid.coords[cell, 0]),
+            "x2": float(surface.grid.coords[cell, 1]),
+            "y_obs": float(observed[cell]),
+            "y_true": float(surface.truth[cell]),
+            "distance": step,
+            "distance_cum": rover.distance_cum,
+            "distance_3d_cum": rover.distance_3d_cum if surface.elevation is not None else None,
+        }
+        if n + 1 >= config.n0:
+            record = learner.update(rover.cells, observed[rover.cells])
+            posterior = learner.posterior
+            assert posterior is not None
+            row.update(_model_columns(surface, observed, rover, horizon, posterior, record))
+        row["step_seconds"] = time.perf_counter() - started
+        rows.append(row)
+        if progress is not None:
+            progress(n + 1, n_max)
+        if (
+            posterior is not None
+            and config.variance_stop is not None
+            and float(np.mean(posterior.variance)) < config.variance_stop
+        ):
+            break
+
+    if posterior is None and rows:  # a path shorter than n0 fits one model at its end
+        record = learner.update(rover.cells, observed[rover.cells])
+        assert learner.posterior is not None
+        rows[-1].update(
+            _model_columns(surface, observed, rover, horizon, learner.posterior, record)
+        )
+
+    trace = pd.DataFrame(rows)
+    trace.insert(0, "surface", config.surface)
+    trace.insert(1, "strategy", config.strategy)
+    trace.insert(2, "horizon", config.horizon)
+    trace.insert(3, "seed", config.seed)
+    return trace

@@ -1,0 +1,264 @@
+"""The trace contract: one Parquet file per trial, its schema, metadata and atomic write.
+
+The schema is defined once here (pyarrow). Files are written to a temporary name in
+the destination folder and renamed, so a killed run never leaves a partial trace.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import tempfile
+from collections.abc import Mapping
+from importlib import metadata
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from gpal import __version__
+from gpal.grid import Grid
+from gpal.surfaces import Surface
+
+KEY_COLUMNS = ("surface", "strategy", "horizon", "seed")
+#: Columns that measure time, not results; excluded when traces are compared.
+TIMING_COLUMNS = ("fit_seconds", "step_seconds")
+
+TRACE_SCHEMA = pa.schema(
+    [
+        pa.field("surface", pa.string(), nullable=False),
+        pa.field("strategy", pa.string(), nullable=False),
+        pa.field("horizon", pa.string(), nullable=False),
+        pa.field("seed", pa.int64(), nullable=False),
+        pa.field("step", pa.int32(), nullable=False),
+        pa.field("phase", pa.string(), nullable=False),
+        pa.field("cell", pa.int32(), nullable=False),
+        pa.field("x1", pa.float64(), nullable=False),
+        pa.field("x2", pa.float64(), nullable=False),
+        pa.field("y_obs", pa.float64(), nullable=False),
+        pa.field("y_true", pa.float64(), nullable=False),
+        pa.field("distance", pa.float64(), nullable=False),
+        pa.field("distance_cum", pa.float64(), nullable=False),
+        pa.field("distance_3d_cum", pa.float64()),
+        pa.field("rmse_true", pa.float64()),
+        pa.field("rmse_obs", pa.float64()),
+        pa.field("rmse_local", pa.float64()),
+        pa.field("rmse_unvisited", pa.float64()),
+        pa.field("var_mean", pa.float64()),
+        pa.field("var_max", pa.float64()),
+        pa.field("var_mean_local", pa.float64()),
+        pa.field("var_max_local", pa.float64()),
+        pa.field("loo_rmse", pa.float64()),
+        pa.field("constant", pa.float64()),
+        pa.field("noise", pa.float64()),
+        pa.field("outputscale", pa.float64()),
+        pa.field("lengthscale1", pa.float64()),
+        pa.field("lengthscale2", pa.float64()),
+        pa.field("nll", pa.float64()),
+        pa.field("jitter", pa.float64()),
+        pa.field("refit", pa.bool_()),
+        pa.field("pred_argmin_cell", pa.int32()),
+        pa.field("pred_argmin_x1", pa.float64()),
+        pa.field("pred_argmin_x2", pa.float64()),
+        pa.field("fit_seconds", pa.float64()),
+        pa.field("step_seconds", pa.float64(), nullable=False),
+    ]
+)
+
+COLUMN_DOCS = {
+    "step": "0-based sample index; the row describes the state after this sample",
+    "phase": "init (first n0 samples: random walk for GP strategies) or explore",
+    "distance": "Euclidean step length from the previous sample (coordinate units, km)",
+    "rmse_true": "RMSE of the posterior mean over all valid cells against the noiseless truth",
+    "rmse_obs": "the same against the noisy field the rover observes",
+    "rmse_local": "RMSE over the strategy's horizon square around the rover",
+    "rmse_unvisited": "RMSE over cells not yet visited (the authors' definition, D3)",
+    "loo_rmse": "leave-one-out RMSE of the GP on its training data (truth-free)",
+    "nll": "negative log marginal likelihood per sample at the fitted hyperparameters",
+    "jitter": "diagonal jitter the Cholesky factor needed (0 if none)",
+    "refit": "whether hyperparameters were (re)fitted at this step",
+    "pred_argmin_cell": "cell of the posterior mean's minimum",
+}
+
+
+class TraceError(ValueError):
+    """A trace file is missing or does not match the schema; the message names the file."""
+
+
+def library_versions() -> dict[str, str]:
+    names = ("torch", "gpytorch", "numpy", "pandas", "pyarrow", "duckdb", "rasterio")
+    versions: dict[str, str] = {}
+    for name in names:
+        try:
+            versions[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            versions[name] = "absent"
+    return versions
+
+
+def git_commit() -> str:
+    """The commit of the checkout this package runs from, or 'unknown'."""
+    try:
+        out = subprocess.run(
+            ["git", "rev-parse", "HEAD"],
+            cwd=Path(__file__).resolve().parent,
+            capture_output=True,
+            text=True,
+            timeout=5,
+            check=True,
+        )
+        return out.stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+
+
+def provenance(extra: Mapping[str, object]) -> dict[bytes, bytes]:
+    """Parquet key/value metadata: what produced the file, as JSON strings."""
+    fields = {
+        "gpal.version": __version__,
+        "gpal.git_commit": git_commit(),
+        "gpal.libraries": library_versions(),
+        **extra,
+    }
+    return {
+        k.encode(): json.dumps(v, sort_keys=True, default=str).encode() for k, v in fields.items()
+    }
+
+
+def to_table(trace: pd.DataFrame) -> pa.Table:
+    """Cast a trace DataFrame to the one schema (missing optional columns become null)."""
+    frame = trace.copy()
+    for name in TRACE_SCHEMA.names:
+        if name not in frame:
+            frame[name] = None
+    extra = [c for c in frame.columns if c not in TRACE_SCHEMA.names]
+    if extra:
+        raise TraceError(f"trace has columns outside the schema: {extra}; add them to TRACE_SCHEMA")
+    return pa.Table.from_pandas(
+        frame[TRACE_SCHEMA.names], schema=TRACE_SCHEMA, preserve_index=False
+    )
+
+
+def write_atomic(table: pa.Table, path: Path, meta: Mapping[str, object]) -> None:
+    """Write ``table`` with provenance metadata to ``path`` via a temporary file + rename."""
+    path = Path(path)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    except OSError as err:
+        raise TraceError(
+            f"cannot write to {path.parent} ({err.strerror}): choose a writable output folder"
+        ) from None
+    os.close(fd)
+    try:
+        table = table.replace_schema_metadata({**(table.schema.metadata or {}), **provenance(meta)})
+        pq.write_table(table, tmp)
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+
+
+def write_trace(trace: pd.DataFrame, path: Path, config: Mapping[str, object]) -> None:
+    write_atomic(to_table(trace), path, {"gpal.trial_config": dict(config)})
+
+
+def read_metadata(path: Path) -> dict[str, object]:
+    raw = pq.read_schema(path).metadata or {}
+    return {k.decode(): json.loads(v) for k, v in raw.items() if k.decode().startswith("gpal.")}
+
+
+def validate_trace(path: Path) -> pa.Schema:
+    """Raise :class:`TraceError` unless ``path`` exists and carries the trace schema."""
+    path = Path(path)
+    if not path.exists():
+        raise TraceError(f"expected trace {path} is missing: rerun the trial (snakemake -j2)")
+    try:
+        schema = pq.read_schema(path)
+    except (OSError, pa.ArrowInvalid) as err:
+        raise TraceError(f"trace {path} is unreadable ({err}): delete it and rerun") from None
+    got = schema.remove_metadata()
+    if not got.equals(TRACE_SCHEMA):
+        missing = sorted(set(TRACE_SCHEMA.names) - set(got.names))
+        raise TraceError(
+            f"trace {path} does not match the trace schema (missing {missing or 'none'}, "
+            "or types differ): delete it and rerun the trial"
+        )
+    return schema
+
+
+def read_trace(path: Path) -> pd.DataFrame:
+    validate_trace(path)
+    return pq.read_table(path).to_pandas()
+
+
+SURFACE_SCHEMA = pa.schema(
+    [
+        pa.field("cell", pa.int32(), nullable=False),
+        pa.field("i1", pa.int32(), nullable=False),
+        pa.field("i2", pa.int32(), nullable=False),
+        pa.field("x1", pa.float64(), nullable=False),
+        pa.field("x2", pa.float64(), nullable=False),
+        pa.field("truth", pa.float64()),
+        pa.field("elevation", pa.float64()),
+    ]
+)
+
+
+def write_surface(surface: Surface, path: Path) -> None:
+    """One row per cell plus the grid description (spacing, units, origin) as metadata."""
+    ij = surface.grid.ij_all
+    frame = pd.DataFrame(
+        {
+            "cell": range(surface.size),
+            "i1": ij[:, 0],
+            "i2": ij[:, 1],
+            "x1": surface.grid.coords[:, 0],
+            "x2": surface.grid.coords[:, 1],
+            "truth": surface.truth,
+            "elevation": surface.elevation,
+        }
+    )
+    table = pa.Table.from_pandas(frame, schema=SURFACE_SCHEMA, preserve_index=False)
+    write_atomic(table, path, {"gpal.surface": surface.describe()})
+
+
+def read_surface(path: Path) -> Surface:
+    """Rebuild a :class:`Surface` from a gridded surface file."""
+    path = Path(path)
+    if not path.exists():
+        raise TraceError(f"surface file {path} is missing: build it with `gpal grid-surface`")
+    try:
+        table = pq.read_table(path)
+    except (OSError, pa.ArrowInvalid) as err:
+        raise TraceError(f"surface file {path} is unreadable ({err}): rebuild it") from None
+    info = read_metadata(path).get("gpal.surface")
+    if not isinstance(info, dict) or not table.schema.remove_metadata().equals(SURFACE_SCHEMA):
+        raise TraceError(f"{path} is not a gpal surface file: rebuild it with `gpal grid-surface`")
+    frame = table.to_pandas()
+    grid = Grid(np.unique(frame["x1"].to_numpy()), np.unique(frame["x2"].to_numpy()))
+    elevation = frame["elevation"].to_numpy(dtype=np.float64)
+    known = {
+        "name",
+        "shape",
+        "cells",
+        "dx",
+        "units",
+        "origin",
+        "ravel",
+        "noise_model",
+        "noise_variance",
+    }
+    return Surface(
+        name=str(info["name"]),
+        grid=grid,
+        truth=frame["truth"].to_numpy(dtype=np.float64),
+        noise_model=info["noise_model"],  # type: ignore[arg-type]
+        noise_variance=float(info["noise_variance"]),  # type: ignore[arg-type]
+        elevation=None if np.all(np.isnan(elevation)) else elevation,
+        units=str(info["units"]),
+        metadata={k: v for k, v in info.items() if k not in known},
+    )

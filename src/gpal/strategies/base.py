@@ -1,0 +1,142 @@
+"""What a strategy sees, what it must provide, and the registry of strategies by name.
+
+A strategy decides the rover's next cell from a :class:`StepView`: the grid, where the
+rover is, which cells are visited, and (for science-driven strategies) the posterior
+mean and variance at every cell. It never sees storage, files or the workflow.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import ClassVar, Protocol
+
+import numpy as np
+
+from gpal.grid import Grid
+
+Horizon = int | None  # cells (Chebyshev half-width); None = global
+
+
+class StrategyError(ValueError):
+    """Unknown strategy or a horizon it does not accept; the message lists what is allowed."""
+
+
+@dataclass(frozen=True)
+class StepView:
+    """The rover's state at a decision point."""
+
+    grid: Grid
+    position: int
+    visited: np.ndarray  # (N,) bool
+    horizon: Horizon
+    mean: np.ndarray | None = None  # (N,) posterior mean, None before the first fit
+    variance: np.ndarray | None = None  # (N,) latent posterior variance
+
+    def within_horizon(self) -> np.ndarray:
+        """Cells inside the horizon square around the rover (all cells if global)."""
+        return self.grid.within(self.position, self.horizon)
+
+    def unvisited(self, cells: np.ndarray) -> np.ndarray:
+        return cells[~self.visited[cells]]
+
+    def nearest_unvisited(self, toward: int | None = None) -> int | None:
+        """The unvisited cell nearest the rover; ties go to the cell nearest ``toward``,
+        then to the lowest index. None if every cell is visited."""
+        candidates = np.flatnonzero(~self.visited)
+        if candidates.size == 0:
+            return None
+        dist = np.round(self.grid.distances_from(self.position)[candidates], 9)
+        tie = (
+            np.round(self.grid.distances_from(toward)[candidates], 9)
+            if toward is not None
+            else np.zeros(candidates.size)
+        )
+        order = np.lexsort((candidates, tie, dist))
+        return int(candidates[order[0]])
+
+    def argmax_variance(self, cells: np.ndarray) -> int | None:
+        """The cell of largest variance among ``cells`` (lowest index on ties)."""
+        if cells.size == 0:
+            return None
+        assert self.variance is not None, "this strategy needs the posterior"
+        cells = np.sort(cells)
+        return int(cells[int(np.argmax(self.variance[cells]))])
+
+
+class Strategy(Protocol):
+    """The contract every strategy meets.
+
+    ``science_driven`` strategies receive the posterior in their view and start with
+    the initial random walk; science-blind ones follow a fixed path from ``start``.
+    """
+
+    name: ClassVar[str]
+    science_driven: ClassVar[bool]
+
+    def next_cell(self, view: StepView) -> int | None:
+        """The next cell to sample, or None when the strategy has nothing left to do."""
+        ...
+
+
+@dataclass(frozen=True)
+class StrategyInfo:
+    """A registered strategy: how to build it and which horizons it accepts."""
+
+    name: str
+    factory: Callable[[Grid, Horizon], Strategy]
+    horizons: Sequence[str]  # the paper's horizons, as strings
+    allows_global: bool
+    doc: str
+
+
+REGISTRY: dict[str, StrategyInfo] = {}
+
+
+def register(name: str, horizons: Sequence[str], allows_global: bool) -> Callable[[type], type]:
+    """Class decorator: add a strategy under ``name`` (duplicates are refused)."""
+
+    def decorate(cls: type) -> type:
+        if name in REGISTRY:
+            raise StrategyError(f"strategy {name!r} is registered twice; pick another name")
+        cls.name = name
+        REGISTRY[name] = StrategyInfo(name, cls, tuple(horizons), allows_global, cls.__doc__ or "")
+        return cls
+
+    return decorate
+
+
+def parse_horizon(strategy: str, text: str | int) -> Horizon:
+    """Validate a horizon for a strategy: a positive integer of cells, or ``global``."""
+    info = get_info(strategy)
+    allowed = "a positive integer" + (" or 'global'" if info.allows_global else "")
+    text = str(text).strip()
+    if text == "global":
+        if not info.allows_global:
+            raise StrategyError(f"horizon 'global' is not valid for {strategy}: use {allowed}")
+        return None
+    try:
+        value = int(text)
+    except ValueError:
+        raise StrategyError(
+            f"horizon {text!r} is not valid for {strategy}: use {allowed}"
+        ) from None
+    if value < 1:
+        raise StrategyError(f"horizon {value} is not valid for {strategy}: use {allowed}")
+    return value
+
+
+def get_info(strategy: str) -> StrategyInfo:
+    if strategy not in REGISTRY:
+        raise StrategyError(
+            f"unknown strategy {strategy!r}: use one of {', '.join(sorted(REGISTRY))}"
+        )
+    return REGISTRY[strategy]
+
+
+def make_strategy(strategy: str, grid: Grid, horizon: Horizon) -> Strategy:
+    return get_info(strategy).factory(grid, horizon)
+
+
+def horizon_label(horizon: Horizon) -> str:
+    return "global" if horizon is None else str(horizon)
