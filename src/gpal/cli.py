@@ -115,7 +115,12 @@ def cmd_trial(args: argparse.Namespace) -> None:
     surface = _load_surface(args)
     label = f"{args.surface}/{args.strategy}/h={args.horizon}/seed={args.seed}"
     trace = run_trial(surface, config, progress=_ProgressLine(label))
-    write_trace(trace, Path(args.out), {**config.as_dict(), "surface_info": surface.describe()})
+    write_trace(
+        trace,
+        Path(args.out),
+        {**config.as_dict(), "surface_info": surface.describe()},
+        final_posterior=trace.attrs.get("final_posterior"),
+    )
     print(f"{label}: wrote {len(trace)} rows to {args.out}", file=sys.stderr)
 
 
@@ -126,6 +131,41 @@ def cmd_grid_surface(args: argparse.Namespace) -> None:
     surface = _load_surface(args)
     write_surface(surface, Path(args.out))
     print(f"{surface.name}: {surface.size} cells -> {args.out}", file=sys.stderr)
+
+
+def cmd_obtain_raw(args: argparse.Namespace) -> None:
+    from gpal.raw import obtain
+
+    mirror = args.mirror or os.environ.get("GPAL_RAW_MIRROR") or None
+    origin = obtain(
+        args.name, args.sha256, Path(args.out), Path(mirror) if mirror else None, args.url
+    )
+    print(f"{args.name}: sha256 ok, from {origin}", file=sys.stderr)
+
+
+def cmd_build_db(args: argparse.Namespace) -> None:
+    from gpal.database import build_database, export_summary
+
+    build_database(args.traces, args.surfaces, Path(args.out), args.min_settled)
+    print(f"database: {len(args.traces)} trials -> {args.out}", file=sys.stderr)
+    if args.tables:
+        for path in export_summary(Path(args.out), Path(args.tables)):
+            print(f"table: {path}", file=sys.stderr)
+
+
+def cmd_plot(args: argparse.Namespace) -> None:
+    import duckdb
+
+    from gpal import plotting
+
+    with duckdb.connect(args.database, read_only=True) as con:
+        if args.kind == "surfaces":
+            plotting.plot_surfaces(con, Path(args.out))
+        elif args.kind == "boxplots":
+            plotting.plot_boxplots(con, args.surface, Path(args.out))
+        else:
+            plotting.plot_example(con, args.surface, args.strategy, Path(args.out))
+    print(f"figure: {args.out}", file=sys.stderr)
 
 
 def _check_writable(path: Path) -> None:
@@ -165,19 +205,65 @@ def build_parser() -> argparse.ArgumentParser:
     trial.add_argument("--out", required=True, help="trace Parquet file to write")
     trial.add_argument("--fit", choices=("paper", "fast"), default="paper")
     trial.add_argument("--settings-json", help="JSON: n0, budget_fraction, base_seed, fit, ...")
+    trial.add_argument(
+        "--plugin", action="append", default=[], help="Python file registering a strategy"
+    )
     trial.set_defaults(func=cmd_trial)
 
     grid = sub.add_parser("grid-surface", help="write one gridded surface to Parquet")
     _add_surface_args(grid)
     grid.add_argument("--out", required=True)
     grid.set_defaults(func=cmd_grid_surface)
+
+    raw = sub.add_parser("obtain-raw", help="copy a raw file from a mirror or URL, sha256-checked")
+    raw.add_argument("--name", required=True, help="file name to look for")
+    raw.add_argument("--sha256", required=True, help="expected SHA-256 (hex)")
+    raw.add_argument("--mirror", help="local folder searched recursively (or GPAL_RAW_MIRROR)")
+    raw.add_argument("--url", help="upstream URL used when the mirror lacks the file")
+    raw.add_argument("--out", required=True)
+    raw.set_defaults(func=cmd_obtain_raw)
+
+    db = sub.add_parser("build-db", help="build the DuckDB results database from traces")
+    db.add_argument("--traces", nargs="+", required=True, help="trace Parquet files")
+    db.add_argument("--surfaces", nargs="+", required=True, help="gridded surface files")
+    db.add_argument("--out", required=True, help="database file, e.g. results/gpal.duckdb")
+    db.add_argument("--tables", help="also export summary CSV/Markdown into this folder")
+    db.add_argument("--min-settled", type=int, default=10, help="models inside the band")
+    db.set_defaults(func=cmd_build_db)
+
+    plot = sub.add_parser("plot", help="draw one figure from the database")
+    plot.add_argument("kind", choices=("surfaces", "boxplots", "example"))
+    plot.add_argument("--database", required=True)
+    plot.add_argument("--surface")
+    plot.add_argument("--strategy")
+    plot.add_argument("--out", required=True)
+    plot.set_defaults(func=cmd_plot)
     return parser
+
+
+def load_plugins(argv: Sequence[str]) -> None:
+    """Import every ``--plugin FILE`` (a strategy module using ``@register``) before the
+    parser is built, so the plugin's strategy is among the allowed ``--strategy`` values."""
+    import importlib.util
+
+    pre = argparse.ArgumentParser(add_help=False)
+    pre.add_argument("--plugin", action="append", default=[])
+    known, _ = pre.parse_known_args(argv)
+    for path in map(Path, known.plugin):
+        if not path.is_file():
+            _fail(f"plugin file {path} does not exist: pass the path of a strategy module")
+        spec = importlib.util.spec_from_file_location(f"gpal_plugin_{path.stem}", path)
+        assert spec is not None and spec.loader is not None
+        module = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(module)
 
 
 def main(argv: Sequence[str] | None = None) -> None:
     import torch
 
     torch.set_num_threads(1)  # one core per job; Snakemake runs jobs side by side
+    argv = list(sys.argv[1:] if argv is None else argv)
+    load_plugins(argv)
     args = build_parser().parse_args(argv)
     try:
         args.func(args)

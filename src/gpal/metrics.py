@@ -17,6 +17,42 @@ BAND_FRACTION = 0.02
 MIN_SETTLED = 10
 
 
+#: Column types of the ``metrics`` table (nullable where a trial may lack the value).
+METRIC_TYPES: dict[str, str] = {
+    "surface": "string",
+    "strategy": "string",
+    "horizon": "string",
+    "seed": "Int64",
+    "samples_total": "Int64",
+    "distance_total": "Float64",
+    "models": "Int64",
+    "converged": "boolean",
+    "settle_index": "Int64",
+    "samples_to_converge": "Int64",
+    "fraction_to_converge": "Float64",
+    "distance_to_converge": "Float64",
+    "rmse_at_converge": "Float64",
+    "nrmse_at_converge": "Float64",
+    "e_c": "Float64",
+    "e0": "Float64",
+    "ef": "Float64",
+    "e0_over_ef": "Float64",
+    "final_rmse": "Float64",
+    "final_nrmse": "Float64",
+    "min_error": "Float64",
+    "loo_converged": "boolean",
+    "loo_samples_to_converge": "Int64",
+    "loo_distance_to_converge": "Float64",
+}
+
+
+def metrics_table(rows: list[dict[str, object]]) -> pd.DataFrame:
+    """Rows of :func:`trial_metrics` as a typed table (stable column types even when a
+    column is all null, e.g. when no trial converged)."""
+    frame = pd.DataFrame(rows, columns=list(METRIC_TYPES))
+    return frame.astype(METRIC_TYPES)
+
+
 @dataclass(frozen=True)
 class SurfaceFacts:
     """What metrics need to know about the surface beyond the trace."""

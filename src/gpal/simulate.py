@@ -8,6 +8,7 @@ samples, and one trace row per sample with every per-row quantity.
 from __future__ import annotations
 
 import math
+import numbers
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
@@ -43,6 +44,25 @@ class TrialConfig:
 
     def __post_init__(self) -> None:
         parse_horizon(self.strategy, self.horizon)
+        fit = self.fit
+        for name, value, kind, what in (
+            ("seed", self.seed, numbers.Integral, "an integer"),
+            ("base_seed", self.base_seed, numbers.Integral, "an integer"),
+            ("n0", self.n0, numbers.Integral, "an integer"),
+            ("budget_fraction", self.budget_fraction, numbers.Real, "a number"),
+            (
+                "variance_stop",
+                0 if self.variance_stop is None else self.variance_stop,
+                numbers.Real,
+                "a number or null",
+            ),
+            ("fit.iterations", fit.iterations, numbers.Integral, "an integer"),
+            ("fit.warm_iterations", fit.warm_iterations, numbers.Integral, "an integer"),
+            ("fit.lr", fit.lr, numbers.Real, "a number"),
+            ("fit.refit_growth", fit.refit_growth, numbers.Real, "a number"),
+        ):
+            if isinstance(value, bool) or not isinstance(value, kind):
+                raise TrialConfigError(f"{name} {value!r} is not {what}: fix the trial settings")
         if self.seed < 0:
             raise TrialConfigError(f"seed {self.seed} is negative: use an integer >= 0")
         if not 0 < self.budget_fraction <= 1:
@@ -60,7 +80,8 @@ class TrialConfig:
 
 def budget(config: TrialConfig, n_valid: int) -> int:
     """n_max = ceil(fraction * N), the same for every strategy."""
-    return math.ceil(config.budget_fraction * n_valid)
+    # round first: 0.07 * 100 is 7.000000000000001 in floating point and would give 8
+    return math.ceil(round(config.budget_fraction * n_valid, 9))
 
 
 class _Rover:
@@ -234,6 +255,12 @@ def run_trial(
         )
 
     trace = pd.DataFrame(rows)
+    final = learner.posterior
+    if final is not None:  # the last model's map, for figures (stored as file metadata)
+        trace.attrs["final_posterior"] = {
+            "mean": final.mean.tolist(),
+            "variance": final.variance.tolist(),
+        }
     trace.insert(0, "surface", config.surface)
     trace.insert(1, "strategy", config.strategy)
     trace.insert(2, "horizon", config.horizon)

@@ -162,8 +162,17 @@ def write_atomic(table: pa.Table, path: Path, meta: Mapping[str, object]) -> Non
             os.unlink(tmp)
 
 
-def write_trace(trace: pd.DataFrame, path: Path, config: Mapping[str, object]) -> None:
-    write_atomic(to_table(trace), path, {"gpal.trial_config": dict(config)})
+def write_trace(
+    trace: pd.DataFrame,
+    path: Path,
+    config: Mapping[str, object],
+    final_posterior: Mapping[str, list[float]] | None = None,
+) -> None:
+    """Write one trial's trace with its configuration (and final map) as metadata."""
+    meta: dict[str, object] = {"gpal.trial_config": dict(config)}
+    if final_posterior is not None:
+        meta["gpal.final_posterior"] = dict(final_posterior)
+    write_atomic(to_table(trace), path, meta)
 
 
 def read_metadata(path: Path) -> dict[str, object]:

@@ -1,0 +1,36 @@
+"""gpal: raw LAMP + DEM -> gridded surfaces -> one trace per trial -> DuckDB -> figures.
+
+Run `snakemake -j2`; see README.md. Rules live in workflow/rules/, one file per
+strategy under workflow/rules/strategies/.
+"""
+
+from snakemake.utils import min_version
+
+min_version("8.0")
+
+
+configfile: "workflow/config.yaml"
+
+
+report: "workflow/report/workflow.rst"
+
+
+include: "workflow/rules/common.smk"
+include: "workflow/rules/data.smk"
+include: "workflow/rules/trial.smk"
+
+
+for strategy_rules in sorted(Path(workflow.basedir, "workflow/rules/strategies").glob("*.smk")):
+
+    include: strategy_rules
+
+
+include: "workflow/rules/aggregate.smk"
+include: "workflow/rules/figures.smk"
+
+
+rule all:
+    default_target: True
+    input:
+        database="results/gpal.duckdb",
+        figures=figure_files(),

@@ -1,0 +1,93 @@
+"""Obtain a raw input file from a local mirror or its upstream URL, checksum-verified.
+
+The mirror is searched recursively by file name, so a copy of the upstream folder
+layout (or ``../shared/data``) works as is. The file is written atomically to its
+destination only after its SHA-256 matches, so a bad download leaves nothing behind.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import shutil
+import tempfile
+import urllib.error
+import urllib.request
+from pathlib import Path
+
+CHUNK = 1 << 20
+
+
+class RawInputError(ValueError):
+    """A raw input cannot be obtained or fails its checksum; the message says how to fix it."""
+
+
+def sha256_of(path: Path) -> str:
+    digest = hashlib.sha256()
+    with open(path, "rb") as handle:
+        while chunk := handle.read(CHUNK):
+            digest.update(chunk)
+    return digest.hexdigest()
+
+
+def find_in_mirror(mirror: Path, name: str) -> Path | None:
+    """The first file called ``name`` anywhere under ``mirror`` (sorted, so deterministic)."""
+    hits = sorted(p for p in Path(mirror).rglob(name) if p.is_file())
+    return hits[0] if hits else None
+
+
+def _download(url: str, dest: Path, timeout: float) -> None:
+    try:
+        with urllib.request.urlopen(url, timeout=timeout) as response, open(dest, "wb") as out:
+            shutil.copyfileobj(response, out, CHUNK)
+    except (urllib.error.URLError, OSError, ValueError) as err:
+        reason = getattr(err, "reason", err)
+        raise RawInputError(
+            f"cannot download {url} ({reason}): set raw_mirror (config or GPAL_RAW_MIRROR) "
+            "to a folder that holds the file"
+        ) from None
+
+
+def obtain(
+    name: str,
+    sha256: str,
+    dest: Path,
+    mirror: Path | None = None,
+    url: str | None = None,
+    timeout: float = 60.0,
+) -> str:
+    """Copy ``name`` from ``mirror`` (preferred) or download it from ``url`` into ``dest``.
+
+    Returns where the file came from. Raises :class:`RawInputError` if neither source
+    has it or its SHA-256 differs from ``sha256``.
+    """
+    dest = Path(dest)
+    dest.parent.mkdir(parents=True, exist_ok=True)
+    source = find_in_mirror(mirror, name) if mirror and Path(mirror).is_dir() else None
+    if source is None and not url:
+        where = f"mirror {mirror}" if mirror else "no mirror configured"
+        raise RawInputError(
+            f"raw file {name} not found ({where}) and it has no upstream URL: set raw_mirror "
+            "(config or GPAL_RAW_MIRROR) to a folder holding it"
+        )
+    fd, tmp_name = tempfile.mkstemp(prefix=f".{name}.", suffix=".part", dir=dest.parent)
+    os.close(fd)
+    tmp = Path(tmp_name)
+    try:
+        if source is not None:
+            shutil.copyfile(source, tmp)
+            origin = str(source)
+        else:
+            assert url is not None
+            _download(url, tmp, timeout)
+            origin = url
+        actual = sha256_of(tmp)
+        if actual != sha256.lower():
+            raise RawInputError(
+                f"checksum mismatch for {name} from {origin}: sha256 {actual}, expected "
+                f"{sha256}; replace the file with the published one (see data/README.md)"
+            )
+        os.replace(tmp, dest)
+    finally:
+        tmp.unlink(missing_ok=True)
+    return origin

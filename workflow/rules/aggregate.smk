@@ -1,0 +1,23 @@
+"""The results database and its exported tables, from the declared traces only."""
+
+
+rule build_database:
+    input:
+        traces=all_traces(),
+        surfaces=surface_files(),
+    output:
+        database="results/gpal.duckdb",
+        summary_csv=report(
+            "results/tables/summary.csv", category="Tables", caption="../report/summary.rst"
+        ),
+        summary_md="results/tables/summary.md",
+    conda:
+        ENV
+    log:
+        "results/logs/build_database.log",
+    params:
+        min_settled=config["metrics"]["min_settled"],
+    shell:
+        "gpal build-db --traces {input.traces} --surfaces {input.surfaces}"
+        " --min-settled {params.min_settled} --out {output.database}"
+        " --tables results/tables 2> {log}"

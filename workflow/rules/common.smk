@@ -1,0 +1,107 @@
+"""Configuration validation and the helpers every rule uses (named for what they return)."""
+
+import json
+import os
+import shlex
+from pathlib import Path
+
+from snakemake.utils import validate
+
+validate(config, workflow.source_path("../schemas/config.schema.yaml"))
+
+TRACE = "results/traces/surface={surface}/strategy={strategy}/horizon={horizon}/seed={seed}.parquet"
+SURFACE_FILE = "data/surfaces/{surface}.parquet"
+ENV = os.path.join(workflow.basedir, "workflow", "envs", "gpal.yaml")
+LUNAR_SURFACES = {"lunar_3km", "lunar_6km"}
+
+
+def raw_mirror():
+    """The mirror folder: --config raw_mirror=..., else GPAL_RAW_MIRROR, else none."""
+    return config.get("raw_mirror") or os.environ.get("GPAL_RAW_MIRROR", "")
+
+
+def raw_file_paths(wildcards):
+    """The raw rasters a surface is built from (none for the analytic benchmarks)."""
+    if wildcards.surface in LUNAR_SURFACES:
+        return [f"data/raw/{name}" for name in config["raw_files"]]
+    return []
+
+
+def raw_source_args(wildcards):
+    """`gpal obtain-raw` flags for one raw file: its checksum, the mirror, its URL."""
+    if wildcards.name not in config["raw_files"]:
+        raise ValueError(f"{wildcards.name} is not listed under raw_files in the config")
+    spec = config["raw_files"][wildcards.name]
+    args = ["--sha256", spec["sha256"]]
+    if raw_mirror():
+        args += ["--mirror", str(Path(raw_mirror()).resolve())]
+    if spec.get("url"):
+        args += ["--url", spec["url"]]
+    return " ".join(shlex.quote(a) for a in args)
+
+
+def noise_model_arg(wildcards):
+    return f"--noise-model {config['noise_model']}" if "noisy" in wildcards.surface else ""
+
+
+def strategy_trials(strategy):
+    """Every (surface, horizon, seed) trace path of one strategy, from the config."""
+    entry = config["strategies"].get(strategy, {"horizons": [], "seeds": 0})
+    return expand(
+        TRACE,
+        surface=config["surfaces"],
+        strategy=[strategy],
+        horizon=entry["horizons"],
+        seed=range(entry["seeds"]),
+    )
+
+
+def all_traces():
+    """Every trace the config asks for, strategy by strategy."""
+    return [path for strategy in config["strategies"] for path in strategy_trials(strategy)]
+
+
+def trial_settings(strategy):
+    """The JSON settings of one strategy's trials: global trial settings + its own fit."""
+    settings = {key: value for key, value in config["trial"].items()}
+    fit = {**config["trial"]["fit"], **config["strategies"].get(strategy, {}).get("fit", {})}
+    settings["fit"] = {key: value for key, value in fit.items() if key != "mode"}
+    return json.dumps(settings, sort_keys=True)
+
+
+def trial_fit_mode(strategy):
+    fit = {**config["trial"]["fit"], **config["strategies"].get(strategy, {}).get("fit", {})}
+    return fit.get("mode", "paper")
+
+
+def surface_files():
+    return expand(SURFACE_FILE, surface=config["surfaces"])
+
+
+def figure_files():
+    """Every figure the report shows."""
+    figures = ["results/figures/surfaces.png"]
+    figures += expand("results/figures/{surface}_boxplots.png", surface=config["surfaces"])
+    active = [s for s, entry in config["strategies"].items() if entry["seeds"] > 0]
+    figures += expand(
+        "results/figures/{surface}_{strategy}_example.png",
+        surface=config["surfaces"],
+        strategy=active,
+    )
+    return figures
+
+
+def trace_pattern(strategy):
+    """The trace path pattern of one strategy's trials."""
+    return TRACE.replace("{strategy}", strategy)
+
+
+def trial_log(strategy):
+    """The log path pattern of one strategy's trials."""
+    return f"results/logs/trial_{strategy}/{{surface}}_h{{horizon}}_s{{seed}}.log"
+
+
+wildcard_constraints:
+    surface="[a-z0-9_]+",
+    horizon="[0-9]+|global",
+    seed="[0-9]+",

@@ -1,0 +1,56 @@
+"""Figures, drawn from the results database only."""
+
+
+rule plot_surfaces:
+    input:
+        database="results/gpal.duckdb",
+    output:
+        figure=report(
+            "results/figures/surfaces.png", category="Surfaces", caption="../report/surfaces.rst"
+        ),
+    conda:
+        ENV
+    log:
+        "results/logs/plot_surfaces.log",
+    shell:
+        "gpal plot surfaces --database {input.database} --out {output.figure} 2> {log}"
+
+
+rule plot_boxplots:
+    input:
+        database="results/gpal.duckdb",
+    output:
+        figure=report(
+            "results/figures/{surface}_boxplots.png",
+            category="Convergence",
+            subcategory="{surface}",
+            caption="../report/boxplots.rst",
+        ),
+    conda:
+        ENV
+    log:
+        "results/logs/plot_boxplots/{surface}.log",
+    shell:
+        "gpal plot boxplots --database {input.database} --surface {wildcards.surface}"
+        " --out {output.figure} 2> {log}"
+
+
+rule plot_example:
+    input:
+        database="results/gpal.duckdb",
+    output:
+        figure=report(
+            "results/figures/{surface}_{strategy}_example.png",
+            category="Example trials",
+            subcategory="{surface}",
+            caption="../report/example.rst",
+        ),
+    conda:
+        ENV
+    log:
+        "results/logs/plot_example/{surface}_{strategy}.log",
+    wildcard_constraints:
+        strategy="|".join(config["strategies"]),
+    shell:
+        "gpal plot example --database {input.database} --surface {wildcards.surface}"
+        " --strategy {wildcards.strategy} --out {output.figure} 2> {log}"

@@ -1,0 +1,68 @@
+$schema: "https://json-schema.org/draft/2020-12/schema"
+description: gpal workflow configuration
+type: object
+additionalProperties: false
+required: [raw_files, surfaces, noise_model, trial, strategies, metrics]
+properties:
+  raw_mirror:
+    type: string
+    description: folder searched recursively for raw files; empty = use upstream URLs
+  raw_files:
+    type: object
+    additionalProperties:
+      type: object
+      additionalProperties: false
+      required: [sha256]
+      properties:
+        sha256: {type: string, pattern: "^[0-9a-f]{64}$"}
+        url: {type: ["string", "null"]}
+  surfaces:
+    type: array
+    minItems: 1
+    uniqueItems: true
+    items:
+      enum: [parabola, parabola_noisy, townsend, townsend_noisy, lunar_3km, lunar_6km]
+  noise_model:
+    enum: [gaussian, uniform]
+  trial:
+    type: object
+    additionalProperties: false
+    required: [base_seed, n0, budget_fraction, fit]
+    properties:
+      base_seed: {type: integer, minimum: 0}
+      n0: {type: integer, minimum: 1}
+      budget_fraction: {type: number, exclusiveMinimum: 0, maximum: 1}
+      variance_stop: {type: ["number", "null"], exclusiveMinimum: 0}
+      fit: {$ref: "#/$defs/fit"}
+  strategies:
+    type: object
+    minProperties: 1
+    propertyNames: {pattern: "^[a-z][a-z0-9_]*$"}
+    additionalProperties:
+      type: object
+      additionalProperties: false
+      required: [horizons, seeds]
+      properties:
+        horizons:
+          type: array
+          minItems: 1
+          uniqueItems: true
+          items: {type: string, pattern: "^([1-9][0-9]*|global)$"}
+        seeds: {type: integer, minimum: 0, description: "0 switches the strategy off"}
+        fit: {$ref: "#/$defs/fit"}
+  metrics:
+    type: object
+    additionalProperties: false
+    required: [min_settled]
+    properties:
+      min_settled: {type: integer, minimum: 1}
+$defs:
+  fit:
+    type: object
+    additionalProperties: false
+    properties:
+      mode: {enum: [paper, fast]}
+      iterations: {type: integer, minimum: 1}
+      lr: {type: number, exclusiveMinimum: 0}
+      warm_iterations: {type: integer, minimum: 1}
+      refit_growth: {type: number, minimum: 0}
