@@ -1,10 +1,11 @@
 # gpal default experiment: the paper's grid (Akemoto & Zhu), 192 trials.
 # Every key is validated against workflow/schemas/config.schema.yaml.
 
-# Local folder searched recursively for the raw files by name; empty = download from
-# the upstream URL. Override with --config raw_mirror=DIR or the GPAL_RAW_MIRROR
+# Local folder searched recursively for the raw files by name (skipped if absent);
+# files it lacks are downloaded from their upstream URL. Relative to the repository.
+# Override with --config raw_mirror=DIR or the GPAL_RAW_MIRROR
 # environment variable (e.g. GPAL_RAW_MIRROR=../shared/data).
-raw_mirror: ""
+raw_mirror: "../shared/data"
 
 raw_files:
   Shoemaker_250mLAMP-OnOffRatio.tif:

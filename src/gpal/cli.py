@@ -17,8 +17,6 @@ from dataclasses import fields, replace
 from pathlib import Path
 from typing import NoReturn
 
-from gpal.gp import FitSettings
-
 EXIT_USAGE = 2
 
 
@@ -36,6 +34,8 @@ def _fail(message: str) -> NoReturn:
 
 def _settings_from_json(text: str | None) -> dict[str, object]:
     """Trial settings given as JSON: n0, budget_fraction, base_seed, variance_stop, fit."""
+    from gpal.gp import FitSettings
+
     if not text:
         return {}
     try:
@@ -98,7 +98,12 @@ class _ProgressLine:
 
 
 def cmd_trial(args: argparse.Namespace) -> None:
+    import torch
+
+    from gpal.gp import FitSettings
     from gpal.simulate import TrialConfig, run_trial
+
+    torch.set_num_threads(1)  # one core per job; Snakemake runs jobs side by side
     from gpal.storage import write_trace
 
     _check_writable(Path(args.out))
@@ -160,12 +165,15 @@ def cmd_plot(args: argparse.Namespace) -> None:
 
     with duckdb.connect(args.database, read_only=True) as con:
         if args.kind == "surfaces":
-            plotting.plot_surfaces(con, Path(args.out))
+            plotting.plot_surfaces(con, Path(args.out[0]))
         elif args.kind == "boxplots":
-            plotting.plot_boxplots(con, args.surface, Path(args.out))
+            plotting.plot_boxplots(con, args.surface, Path(args.out[0]))
         else:
-            plotting.plot_example(con, args.surface, args.strategy, Path(args.out))
-    print(f"figure: {args.out}", file=sys.stderr)
+            if len(args.strategy) != len(args.out):
+                _fail("plot examples needs one --out per --strategy")
+            for strategy, out in zip(args.strategy, args.out, strict=True):
+                plotting.plot_example(con, args.surface, strategy, Path(out))
+    print(f"figures: {' '.join(args.out)}", file=sys.stderr)
 
 
 def _check_writable(path: Path) -> None:
@@ -232,11 +240,11 @@ def build_parser() -> argparse.ArgumentParser:
     db.set_defaults(func=cmd_build_db)
 
     plot = sub.add_parser("plot", help="draw one figure from the database")
-    plot.add_argument("kind", choices=("surfaces", "boxplots", "example"))
+    plot.add_argument("kind", choices=("surfaces", "boxplots", "examples"))
     plot.add_argument("--database", required=True)
     plot.add_argument("--surface")
-    plot.add_argument("--strategy")
-    plot.add_argument("--out", required=True)
+    plot.add_argument("--strategy", nargs="+", default=[], help="examples: one per figure")
+    plot.add_argument("--out", nargs="+", required=True, help="figure file(s)")
     plot.set_defaults(func=cmd_plot)
     return parser
 
@@ -259,9 +267,6 @@ def load_plugins(argv: Sequence[str]) -> None:
 
 
 def main(argv: Sequence[str] | None = None) -> None:
-    import torch
-
-    torch.set_num_threads(1)  # one core per job; Snakemake runs jobs side by side
     argv = list(sys.argv[1:] if argv is None else argv)
     load_plugins(argv)
     args = build_parser().parse_args(argv)

@@ -16,8 +16,8 @@ LUNAR_SURFACES = {"lunar_3km", "lunar_6km"}
 
 
 def raw_mirror():
-    """The mirror folder: --config raw_mirror=..., else GPAL_RAW_MIRROR, else none."""
-    return config.get("raw_mirror") or os.environ.get("GPAL_RAW_MIRROR", "")
+    """The mirror folder: GPAL_RAW_MIRROR if set, else config raw_mirror ('' = none)."""
+    return os.environ.get("GPAL_RAW_MIRROR") or config.get("raw_mirror", "")
 
 
 def raw_file_paths(wildcards):
@@ -58,7 +58,7 @@ def strategy_trials(strategy):
 
 def all_traces():
     """Every trace the config asks for, strategy by strategy."""
-    return [path for strategy in config["strategies"] for path in strategy_trials(strategy)]
+    return [path for strategy in active_strategies() for path in strategy_trials(strategy)]
 
 
 def trial_settings(strategy):
@@ -82,13 +82,17 @@ def figure_files():
     """Every figure the report shows."""
     figures = ["results/figures/surfaces.png"]
     figures += expand("results/figures/{surface}_boxplots.png", surface=config["surfaces"])
-    active = [s for s, entry in config["strategies"].items() if entry["seeds"] > 0]
     figures += expand(
         "results/figures/{surface}_{strategy}_example.png",
         surface=config["surfaces"],
-        strategy=active,
+        strategy=active_strategies(),
     )
     return figures
+
+
+def active_strategies():
+    """Strategies with at least one seed in the config."""
+    return [name for name, entry in config["strategies"].items() if entry["seeds"] > 0]
 
 
 def trace_pattern(strategy):

@@ -35,12 +35,14 @@ rule plot_boxplots:
         " --out {output.figure} 2> {log}"
 
 
-rule plot_example:
+rule plot_examples:
     input:
         database="results/gpal.duckdb",
     output:
-        figure=report(
-            "results/figures/{surface}_{strategy}_example.png",
+        figures=report(
+            expand(
+                "results/figures/{{surface}}_{strategy}_example.png", strategy=active_strategies()
+            ),
             category="Example trials",
             subcategory="{surface}",
             caption="../report/example.rst",
@@ -48,9 +50,9 @@ rule plot_example:
     conda:
         ENV
     log:
-        "results/logs/plot_example/{surface}_{strategy}.log",
-    wildcard_constraints:
-        strategy="|".join(config["strategies"]),
+        "results/logs/plot_examples/{surface}.log",
+    params:
+        strategies=" ".join(active_strategies()),
     shell:
-        "gpal plot example --database {input.database} --surface {wildcards.surface}"
-        " --strategy {wildcards.strategy} --out {output.figure} 2> {log}"
+        "gpal plot examples --database {input.database} --surface {wildcards.surface}"
+        " --strategy {params.strategies} --out {output.figures} 2> {log}"
