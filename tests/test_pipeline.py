@@ -1,0 +1,172 @@
+"""End-to-end runs of the real Snakefile on the tiny config (issue: the pipeline)."""
+
+from __future__ import annotations
+
+import re
+import textwrap
+from pathlib import Path
+
+import pytest
+import yaml
+
+from workflow_runs import REPO, TINY, copy_workflow, query, snakemake
+
+pytestmark = pytest.mark.pipeline
+
+
+def expected_trials(config_paths: list[Path]) -> int:
+    """Trials the merged config asks for: surfaces x sum over strategies of horizons x seeds."""
+    merged: dict = {}
+    for path in config_paths:
+        _merge(merged, yaml.safe_load(path.read_text()))
+    per_surface = sum(len(s["horizons"]) * s["seeds"] for s in merged["strategies"].values())
+    return len(merged["surfaces"]) * per_surface
+
+
+def _merge(base: dict, update: dict) -> None:
+    for key, value in update.items():
+        if isinstance(value, dict) and isinstance(base.get(key), dict):
+            _merge(base[key], value)
+        else:
+            base[key] = value
+
+
+def job_counts(dry_run_stdout: str) -> dict[str, int]:
+    """The 'Job stats' table of a dry run as {rule: count}."""
+    counts = {}
+    for line in dry_run_stdout.splitlines():
+        match = re.match(r"^(\w+)\s+(\d+)$", line.strip())
+        if match and match.group(1) != "total":
+            counts[match.group(1)] = int(match.group(2))
+    return counts
+
+
+@pytest.fixture(scope="session")
+def tiny_run(tmp_path_factory) -> Path:
+    """One complete `snakemake -j2` run of the tiny config, shared by the tests below."""
+    workdir = copy_workflow(tmp_path_factory.mktemp("tiny_j2"))
+    snakemake(workdir, "-j2")
+    return workdir
+
+
+def test_default_config_lists_the_paper_grid(tmp_path):
+    workdir = copy_workflow(tmp_path)
+    counts = job_counts(snakemake(workdir, "-n", configfile=None).stdout)
+    trials = {rule: n for rule, n in counts.items() if rule.startswith("trial_")}
+    assert trials == {"trial_spiral": 36, "trial_boustrophedon": 48, "trial_gpal": 108}
+    assert sum(trials.values()) == 192
+
+
+def test_jump_config_lists_only_gpal_jump(tmp_path):
+    workdir = copy_workflow(tmp_path)
+    out = snakemake(workdir, "-n", configfile="workflow/config_jump.yaml").stdout
+    trials = {rule: n for rule, n in job_counts(out).items() if rule.startswith("trial_")}
+    assert trials == {"trial_gpal_jump": 6 * 7 * 6}
+
+
+def test_tiny_run_builds_database_tables_and_figures(tiny_run):
+    n_trials = expected_trials([REPO / "workflow/config.yaml", REPO / TINY])
+    metrics = query(tiny_run, "SELECT * FROM metrics")
+    assert len(metrics) == n_trials
+    assert not metrics.duplicated(["surface", "strategy", "horizon", "seed"]).any()
+    assert set(metrics.strategy) == {"spiral", "boustrophedon", "gpal", "gpal_jump"}
+    trials = query(tiny_run, "SELECT count(*) AS n FROM trials")
+    assert int(trials.n[0]) == n_trials
+    summary = query(tiny_run, "SELECT * FROM summary")
+    assert int(summary.trials.sum()) == n_trials
+    rows = query(tiny_run, "SELECT count(*) AS n FROM traces")
+    assert int(rows.n[0]) == int(metrics.samples_total.sum())
+    for name in ("summary.csv", "summary.md"):
+        assert (tiny_run / "results" / "tables" / name).stat().st_size > 0
+    figures = sorted(p.name for p in (tiny_run / "results" / "figures").glob("*.png"))
+    assert "surfaces.png" in figures
+    for surface in ("parabola_noisy", "lunar_3km"):
+        assert f"{surface}_boxplots.png" in figures
+        for strategy in ("spiral", "boustrophedon", "gpal", "gpal_jump"):
+            assert f"{surface}_{strategy}_example.png" in figures
+    for log in (tiny_run / "results" / "logs").rglob("*.log"):
+        assert "Traceback" not in log.read_text(), log
+
+
+def test_readme_queries_return_rows(tiny_run):
+    blocks = re.findall(r"```sql\n(.*?)```", (REPO / "README.md").read_text(), re.S)
+    assert len(blocks) >= 3
+    for sql in blocks:
+        assert len(query(tiny_run, sql)) > 0, sql
+
+
+def test_second_run_has_nothing_to_do(tiny_run):
+    out = snakemake(tiny_run, "-j2", "-n").stdout
+    assert "Nothing to be done" in out
+
+
+def test_changing_one_strategy_reruns_only_its_trials(tiny_run, tmp_path):
+    override = tmp_path / "override.yaml"
+    override.write_text("strategies:\n  gpal_jump:\n    fit: {warm_iterations: 7}\n")
+    result = snakemake(tiny_run, "-n", "--configfile", TINY, str(override), configfile=None)
+    trials = {r: n for r, n in job_counts(result.stdout).items() if r.startswith("trial_")}
+    assert trials == {"trial_gpal_jump": 2}  # 1 horizon x 1 seed x 2 surfaces
+
+
+TOY_POLICY = '''
+"""Toy strategy for the extension test: the lowest-index unvisited cell in the horizon."""
+
+from gpal.strategies import StepView, register
+
+
+@register("toy", horizons=("2",), allows_global=False)
+class LowestIndexFirst:
+    """Go to the unvisited cell of lowest index within the horizon, else the nearest one."""
+
+    science_driven = True
+
+    def __init__(self, grid, horizon):
+        self.horizon = horizon
+
+    def next_cell(self, view: StepView):
+        free = view.unvisited(view.within_horizon())
+        return int(free.min()) if free.size else view.nearest_unvisited()
+'''
+
+TOY_RULE = """
+use rule trial_template as trial_toy with:
+    output:
+        trace=trace_pattern("toy"),
+    log:
+        trial_log("toy"),
+    params:
+        strategy="toy",
+        settings=trial_settings("toy"),
+        fit=trial_fit_mode("toy"),
+        plugin="--plugin workflow/strategies/toy.py",
+"""
+
+
+def test_new_strategy_is_one_rule_file_policy_and_config_line(tmp_path):
+    workdir = copy_workflow(tmp_path)
+    (workdir / "workflow" / "strategies").mkdir()
+    (workdir / "workflow" / "strategies" / "toy.py").write_text(TOY_POLICY)
+    (workdir / "workflow" / "rules" / "strategies" / "toy.smk").write_text(TOY_RULE)
+    config = workdir / "workflow" / "config.yaml"
+    text = config.read_text().replace(
+        "strategies:\n", 'strategies:\n  toy: {horizons: ["2"], seeds: 2}\n', 1
+    )
+    config.write_text(text)
+    only_toy = workdir / "only_toy.yaml"  # keep the run short: toy on one surface
+    only_toy.write_text(
+        textwrap.dedent(
+            """
+            surfaces: [lunar_3km]
+            strategies:
+              spiral: {seeds: 0}
+              boustrophedon: {seeds: 0}
+              gpal: {seeds: 0}
+            """
+        )
+    )
+    snakemake(workdir, "-j2", "--configfile", TINY, str(only_toy), configfile=None)
+    metrics = query(workdir, "SELECT * FROM metrics WHERE strategy = 'toy'")
+    assert sorted(metrics.seed) == [0, 1]
+    summary = query(workdir, "SELECT * FROM summary WHERE strategy = 'toy'")
+    assert summary.trials.tolist() == [2]
+    assert (workdir / "results" / "figures" / "lunar_3km_toy_example.png").exists()
