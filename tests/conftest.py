@@ -1,0 +1,78 @@
+"""Shared fixtures for the gpal unit tests: tiny surfaces, cheap fits, the raw-data mirror.
+
+Everything here is small on purpose (5 x 5 or 7 x 7 grids, a handful of Adam steps),
+so the whole suite stays well under two minutes on one core.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+import torch
+
+from gpal.gp import FitSettings
+from gpal.grid import Grid
+from gpal.simulate import TrialConfig, run_trial
+from gpal.surfaces import Surface
+
+torch.set_num_threads(1)  # the suite is specified for one core, like a Snakemake job
+
+#: A few Adam steps: the model is the paper's, only the optimiser is cut short.
+CHEAP_FIT = FitSettings(iterations=5)
+
+SurfaceFactory = Callable[..., Surface]
+
+
+def lattice(n1: int, n2: int | None = None) -> Grid:
+    """A grid on [-1, 1] with n1 x n2 cells (one spacing when n1 == n2)."""
+    n2 = n1 if n2 is None else n2
+    return Grid(np.round(np.linspace(-1, 1, n1), 12), np.round(np.linspace(-1, 1, n2), 12))
+
+
+@pytest.fixture(scope="session")
+def make_grid() -> Callable[..., Grid]:
+    """``make_grid(n1, n2=None)``: an n1 x n2 grid on [-1, 1]."""
+    return lattice
+
+
+@pytest.fixture(scope="session")
+def cheap_fit() -> FitSettings:
+    return CHEAP_FIT
+
+
+@pytest.fixture(scope="session")
+def shared_data() -> Path:
+    """The raw-data mirror (LAMP and DEM rasters), read in place, never copied."""
+    default = Path(__file__).resolve().parents[2] / "shared" / "data"
+    return Path(os.environ.get("GPAL_RAW_MIRROR", default))
+
+
+@pytest.fixture(scope="session")
+def make_surface() -> SurfaceFactory:
+    """Build a tiny parabola-like surface: ``make_surface(n=7, noise="gaussian")``."""
+
+    def build(
+        n: int = 7,
+        n2: int | None = None,
+        noise: str = "gaussian",
+        variance: float = 0.02,
+        name: str = "tiny",
+    ) -> Surface:
+        grid = lattice(n, n2)
+        truth = grid.coords[:, 0] ** 2 + grid.coords[:, 1] ** 2
+        return Surface(name, grid, truth, noise, variance if noise != "none" else 0.0)  # type: ignore[arg-type]
+
+    return build
+
+
+@pytest.fixture(scope="session")
+def tiny_trace(make_surface: SurfaceFactory) -> tuple[Surface, TrialConfig, pd.DataFrame]:
+    """One short gpal trial on a 5 x 5 grid (13 samples, models from sample 3)."""
+    surface = make_surface(5)
+    config = TrialConfig("tiny", "gpal", "1", seed=3, n0=3, fit=CHEAP_FIT)
+    return surface, config, run_trial(surface, config)

@@ -1,0 +1,104 @@
+"""The `gpal` command line, run as a real subprocess: one-line errors and a tiny trial."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+import sysconfig
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from gpal.grid import Grid
+from gpal.storage import read_metadata, read_trace, write_surface
+from gpal.surfaces import Surface
+
+
+def _command() -> list[str]:
+    """The installed `gpal` entry point next to this interpreter, else ``python -m``."""
+    script = shutil.which("gpal", path=sysconfig.get_path("scripts"))
+    return [script] if script else [sys.executable, "-m", "gpal.cli"]
+
+
+def _gpal(*args: str, cwd: Path) -> subprocess.CompletedProcess[str]:
+    env = {k: v for k, v in os.environ.items() if k != "GPAL_PLUGINS"}
+    return subprocess.run(
+        [*_command(), *args], cwd=cwd, capture_output=True, text=True, env=env, timeout=120
+    )
+
+
+BASE = {"--surface": "parabola", "--strategy": "gpal", "--horizon": "1", "--seed": "0"}
+
+BAD = {
+    "unknown strategy": ({"--strategy": "zigzag"}, ["zigzag", "gpal_jump", "spiral"]),
+    "unknown surface": ({"--surface": "mars"}, ["mars", "parabola", "townsend", "lunar_6km"]),
+    "horizon 0": ({"--horizon": "0"}, ["horizon 0", "positive integer"]),
+    "global spiral": (
+        {"--strategy": "spiral", "--horizon": "global"},
+        ["global", "spiral", "positive integer"],
+    ),
+    "negative seed": ({"--seed": "-1"}, ["seed -1", ">= 0"]),
+    "non-integer seed": ({"--seed": "two"}, ["--seed", "int"]),
+    "budget 1.5": ({"--settings-json": '{"budget_fraction": 1.5}'}, ["1.5", "(0, 1]"]),
+    "budget not a number": (
+        {"--settings-json": '{"budget_fraction": "half"}'},
+        ["budget_fraction", "number"],
+    ),
+    "unknown settings key": (
+        {"--settings-json": '{"budget": 0.5}'},
+        ["budget", "budget_fraction", "n0", "variance_stop"],
+    ),
+    "bad fit key": ({"--settings-json": '{"fit": {"epochs": 3}}'}, ["iterations", "lr"]),
+    "invalid json": ({"--settings-json": "{budget"}, ["not valid JSON"]),
+    "bad fit mode": ({"--fit": "slow"}, ["slow", "paper", "fast"]),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD))
+def test_bad_arguments_fail_with_one_line_and_no_output(tmp_path: Path, case: str) -> None:
+    overrides, expected = BAD[case]
+    args = {**BASE, **overrides, "--out": str(tmp_path / "out" / "trace.parquet")}
+    result = _gpal("trial", *[x for kv in args.items() for x in kv], cwd=tmp_path)
+    assert result.returncode != 0
+    lines = result.stderr.splitlines()
+    assert len(lines) == 1, result.stderr
+    for text in expected:
+        assert text in lines[0], (text, lines[0])
+    assert "Traceback" not in result.stderr
+    assert list(tmp_path.rglob("*")) == []  # not even the output folder
+
+
+def test_tiny_trial_runs_and_reports_progress(tmp_path: Path) -> None:
+    grid = Grid(np.linspace(-1, 1, 5), np.linspace(-1, 1, 5))
+    surface = Surface(
+        "tiny", grid, grid.coords[:, 0] ** 2 + grid.coords[:, 1] ** 2, "gaussian", 0.02
+    )
+    surface_file = tmp_path / "tiny.parquet"
+    write_surface(surface, surface_file)
+    out = tmp_path / "traces" / "tiny_gpal_1_0.parquet"
+    settings = {"n0": 3, "budget_fraction": 0.4, "fit": {"iterations": 5}}
+    result = _gpal(
+        "trial", "--surface", "tiny", "--surface-file", str(surface_file),
+        "--strategy", "gpal", "--horizon", "1", "--seed", "0",
+        "--settings-json", json.dumps(settings), "--out", str(out),
+        cwd=tmp_path,
+    )  # fmt: skip
+    assert result.returncode == 0, result.stderr
+    lines = result.stderr.splitlines()
+    progress = [line for line in lines if "samples (" in line]
+    assert len(progress) == 10  # one line per 10 % of the 10-sample budget
+    assert progress[0].startswith("tiny/gpal/h=1/seed=0: 1/10 samples (10%)")
+    assert progress[-1].startswith("tiny/gpal/h=1/seed=0: 10/10 samples (100%)")
+    assert lines[-1] == f"tiny/gpal/h=1/seed=0: wrote 10 rows to {out}"
+    trace = read_trace(out)
+    assert len(trace) == 10 and trace["cell"].nunique() == 10
+    assert trace["rmse_true"].notna().sum() == 8  # models from n0 = 3 samples on
+    config = read_metadata(out)["gpal.trial_config"]
+    assert (
+        config["n0"] == 3 and config["fit"]["iterations"] == 5 and config["fit"]["mode"] == "paper"
+    )
+    assert sorted(p.name for p in out.parent.iterdir()) == [out.name]

@@ -1,0 +1,159 @@
+"""The GP model and its exact grid posterior, checked against GPyTorch itself."""
+
+from __future__ import annotations
+
+import gpytorch
+import numpy as np
+import pytest
+import torch
+
+from gpal.gp import (
+    DTYPE,
+    MIN_NOISE,
+    FitSettings,
+    GridPosterior,
+    Learner,
+    hyperparameters,
+    new_model,
+    train,
+)
+from gpal.grid import Grid
+
+GRID = Grid(np.linspace(-1, 1, 6), np.linspace(-1, 1, 6))
+GRID_X = torch.as_tensor(GRID.coords, dtype=DTYPE)
+CELLS = [0, 7, 14, 21, 28, 35, 5, 10, 30, 17, 19, 2]  # 12 distinct cells
+Y_ALL = (
+    np.sin(2 * GRID.coords[:, 0]) + GRID.coords[:, 1] ** 2 + 0.05 * np.cos(7 * np.arange(GRID.size))
+)
+Y = Y_ALL[CELLS]
+
+
+@pytest.fixture(scope="module")
+def model() -> gpytorch.models.ExactGP:
+    m = new_model(GRID_X[CELLS], torch.as_tensor(Y, dtype=DTYPE))
+    train(m, iterations=30, lr=0.1)
+    return m
+
+
+@pytest.fixture(scope="module")
+def posterior(model: gpytorch.models.ExactGP) -> GridPosterior:
+    p = GridPosterior(model, GRID_X, capacity=len(CELLS))
+    p.reset(CELLS, Y)
+    assert p.jitter == 0.0  # the comparisons below assume the plain Cholesky
+    return p
+
+
+def test_model_is_float64_with_noise_floor(model: gpytorch.models.ExactGP) -> None:
+    assert all(p.dtype == torch.float64 for p in model.parameters())
+    assert model.covar_module.base_kernel.lengthscale.shape[-1] == 2  # ARD
+    noiseless = new_model(GRID_X[CELLS], torch.as_tensor(GRID.coords[CELLS, 0], dtype=DTYPE))
+    train(noiseless, iterations=50, lr=0.3)
+    assert hyperparameters(noiseless).noise >= MIN_NOISE
+
+
+def test_posterior_equals_gpytorch_predictive(
+    model: gpytorch.models.ExactGP, posterior: GridPosterior
+) -> None:
+    model.eval()
+    with torch.no_grad():
+        pred = model(GRID_X)
+    np.testing.assert_allclose(posterior.mean, pred.mean.numpy(), rtol=0, atol=1e-8)
+    np.testing.assert_allclose(posterior.variance, pred.variance.numpy(), rtol=0, atol=1e-8)
+    assert posterior.variance.shape == (GRID.size,)
+    # the posterior is not trivially the prior
+    assert posterior.variance[CELLS].max() < 0.5 * posterior.prior_var.numpy().max()
+
+
+def test_incremental_add_equals_reset(
+    model: gpytorch.models.ExactGP, posterior: GridPosterior, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    grown = GridPosterior(model, GRID_X, capacity=len(CELLS))
+    grown.reset(CELLS[:4], Y[:4])
+
+    def no_fallback(*args: object) -> None:
+        raise AssertionError("add() fell back to reset(); the incremental path was not tested")
+
+    monkeypatch.setattr(grown, "reset", no_fallback)
+    for k in range(4, len(CELLS)):
+        grown.add(CELLS[k], float(Y[k]), Y[: k + 1])
+    assert grown.cells == CELLS
+    np.testing.assert_allclose(grown.mean, posterior.mean, rtol=0, atol=1e-10)
+    np.testing.assert_allclose(grown.variance, posterior.variance, rtol=0, atol=1e-10)
+    np.testing.assert_allclose(grown.loo_residuals(), posterior.loo_residuals(), atol=1e-10)
+    assert grown.neg_log_marginal_likelihood() == pytest.approx(
+        posterior.neg_log_marginal_likelihood(), abs=1e-10
+    )
+
+
+def test_loo_residuals_equal_brute_force_refits(
+    model: gpytorch.models.ExactGP, posterior: GridPosterior
+) -> None:
+    brute = []
+    for i in range(len(CELLS)):
+        keep = [j for j in range(len(CELLS)) if j != i]
+        p = GridPosterior(model, GRID_X, capacity=len(CELLS))
+        p.reset([CELLS[j] for j in keep], Y[keep])
+        brute.append(Y[i] - p.mean[CELLS[i]])
+    np.testing.assert_allclose(posterior.loo_residuals(), brute, rtol=0, atol=1e-8)
+    assert np.abs(brute).max() > 1e-3  # residuals are not trivially zero
+
+
+def test_nll_equals_gpytorch_exact_mll(
+    model: gpytorch.models.ExactGP, posterior: GridPosterior
+) -> None:
+    model.train()
+    mll = gpytorch.mlls.ExactMarginalLogLikelihood(model.likelihood, model)
+    x, y = model.train_inputs[0], model.train_targets
+    with torch.no_grad():
+        expected = -float(mll(model(x), y))
+    model.eval()
+    assert posterior.neg_log_marginal_likelihood() == pytest.approx(expected, abs=1e-8)
+
+
+def test_training_lowers_the_nll() -> None:
+    untrained = new_model(GRID_X[CELLS], torch.as_tensor(Y, dtype=DTYPE))
+    before = GridPosterior(untrained, GRID_X, len(CELLS))
+    before.reset(CELLS, Y)
+    train(untrained, iterations=30, lr=0.1)
+    after = GridPosterior(untrained, GRID_X, len(CELLS))
+    after.reset(CELLS, Y)
+    assert after.neg_log_marginal_likelihood() < before.neg_log_marginal_likelihood()
+
+
+def test_paper_mode_is_a_fresh_model_every_step() -> None:
+    settings = FitSettings(mode="paper", iterations=20)
+    history = Learner(GRID.coords, len(CELLS), settings)
+    history.update(CELLS[:6], Y[:6])
+    history.update(CELLS[:8], Y[:8])
+    late = history.update(CELLS, Y)
+    fresh = Learner(GRID.coords, len(CELLS), settings).update(CELLS, Y)
+    assert late.refit and fresh.refit
+    assert late.hyperparameters == fresh.hyperparameters
+    assert late.nll == fresh.nll
+
+
+def test_fast_mode_warm_start_depends_on_history() -> None:
+    """The contrast to the paper test: a warm start does carry the earlier fits."""
+    settings = FitSettings(mode="fast", iterations=20, warm_iterations=20, refit_growth=0.0)
+    warm = Learner(GRID.coords, len(CELLS), settings)
+    warm.update(CELLS[:6], Y[:6])
+    warm_record = warm.update(CELLS, Y)
+    fresh = Learner(GRID.coords, len(CELLS), settings).update(CELLS, Y)
+    assert warm_record.refit
+    assert warm_record.hyperparameters != fresh.hyperparameters
+
+
+def test_fast_mode_between_refits_is_an_exact_update() -> None:
+    settings = FitSettings(mode="fast", iterations=20, warm_iterations=5, refit_growth=0.5)
+    learner = Learner(GRID.coords, len(CELLS), settings)
+    refits = [learner.update(CELLS[:n], Y[:n]).refit for n in range(6, 10)]
+    assert refits == [True, False, False, True]  # refit again once n >= 6 * 1.5
+    learner = Learner(GRID.coords, len(CELLS), settings)
+    for n in range(6, 9):
+        record = learner.update(CELLS[:n], Y[:n])
+    assert learner.model is not None and learner.posterior is not None
+    exact = GridPosterior(learner.model, GRID_X, len(CELLS))
+    exact.reset(CELLS[:8], Y[:8])
+    np.testing.assert_allclose(learner.posterior.mean, exact.mean, atol=1e-10)
+    np.testing.assert_allclose(learner.posterior.variance, exact.variance, atol=1e-10)
+    assert record.nll == pytest.approx(exact.neg_log_marginal_likelihood(), abs=1e-10)

@@ -1,0 +1,410 @@
+"""Strategies: the registry, horizons, StepView helpers, and every strategy in a trial.
+
+The spiral and boustrophedon orders below were derived by hand from ALGORITHM.md and
+the docstrings of ``strategies/blind.py`` (cell = i1 * n2 + i2; the spiral starts at
+the centre ((n - 1) // 2, (n - 1) // 2) and runs legs +i1, +i2, -i1, -i2 of 1, 1, 2,
+2, ... steps of h cells, skipping waypoints off the grid; boustrophedon lanes run along
+x2 at i1 = 0, h, 2h, ..., alternating direction from (x1 min, x2 min)).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from gpal.gp import FitSettings
+from gpal.grid import Grid
+from gpal.simulate import TrialConfig, run_trial
+from gpal.strategies import (
+    REGISTRY,
+    StepView,
+    StrategyError,
+    get_info,
+    make_strategy,
+    parse_horizon,
+    register,
+)
+from gpal.strategies.blind import boustrophedon_waypoints, spiral_waypoints
+from gpal.surfaces import Surface
+
+# --- hand-derived blind paths -------------------------------------------------------
+
+
+def _legs(*legs: list[int]) -> list[int]:
+    """Concatenate a path written one leg (or lane) per line."""
+    return [cell for leg in legs for cell in leg]
+
+
+SPIRAL = {
+    # 5 x 5, h = 1: centre 12 = (2, 2), then legs +i1, +i2, -i1, -i2 of 1, 1, 2, 2, ...;
+    # the length-5 legs run off the grid after their in-grid cells.
+    (5, 5, 1): _legs(
+        [12],
+        [17],  # +i1 1
+        [18],  # +i2 1
+        [13, 8],  # -i1 2
+        [7, 6],  # -i2 2
+        [11, 16, 21],  # +i1 3
+        [22, 23, 24],  # +i2 3
+        [19, 14, 9, 4],  # -i1 4
+        [3, 2, 1, 0],  # -i2 4
+        [5, 10, 15, 20],  # +i1 5 (the fifth step leaves the grid; +i2 5 is all outside)
+    ),
+    # 5 x 5, h = 2: rows/columns {0, 2, 4} only.
+    (5, 5, 2): [12, 22, 24, 14, 4, 2, 0, 10, 20],
+    # 7 x 7, h = 2: centre (3, 3) = 24; rings at offset 2 only (offset 4 is off the grid).
+    (7, 7, 2): [24, 38, 40, 26, 12, 10, 8, 22, 36],
+    # 7 x 7, h = 4: the first ring is already outside, only the centre remains.
+    (7, 7, 4): [24],
+    # 3 x 5, h = 1 (non-square): centre (1, 2) = 7; legs leave the grid along i1 early.
+    (3, 5, 1): [7, 12, 13, 8, 3, 2, 1, 6, 11, 14, 9, 4, 0, 5, 10],
+}
+
+BOUSTROPHEDON = {
+    (5, 5, 1): _legs(
+        [0, 1, 2, 3, 4],  # i1 = 0, x2 ascending
+        [9, 8, 7, 6, 5],  # i1 = 1, descending
+        [10, 11, 12, 13, 14],
+        [19, 18, 17, 16, 15],
+        [20, 21, 22, 23, 24],
+    ),
+    (5, 5, 2): [0, 2, 4, 14, 12, 10, 20, 22, 24],
+    (7, 7, 2): _legs([0, 2, 4, 6], [20, 18, 16, 14], [28, 30, 32, 34], [48, 46, 44, 42]),
+    (7, 7, 5): [0, 5, 40, 35],
+    (3, 5, 2): [0, 2, 4, 14, 12, 10],
+}
+
+
+def _grid(n1: int, n2: int) -> Grid:
+    return Grid(np.linspace(-1, 1, n1), np.linspace(-1, 1, n2))
+
+
+@pytest.mark.parametrize("key", sorted(SPIRAL))
+def test_spiral_waypoints_exact(key: tuple[int, int, int]) -> None:
+    n1, n2, h = key
+    assert spiral_waypoints(_grid(n1, n2), h) == SPIRAL[key]
+
+
+@pytest.mark.parametrize("key", sorted(BOUSTROPHEDON))
+def test_boustrophedon_waypoints_exact(key: tuple[int, int, int]) -> None:
+    n1, n2, h = key
+    assert boustrophedon_waypoints(_grid(n1, n2), h) == BOUSTROPHEDON[key]
+
+
+@pytest.mark.parametrize(
+    ("strategy", "h", "expected"),
+    [
+        ("spiral", "1", SPIRAL[(5, 5, 1)]),
+        ("spiral", "2", SPIRAL[(5, 5, 2)]),
+        ("boustrophedon", "1", BOUSTROPHEDON[(5, 5, 1)]),
+        ("boustrophedon", "2", BOUSTROPHEDON[(5, 5, 2)]),
+    ],
+)
+def test_blind_trial_visits_the_exact_order(
+    make_surface: Callable[..., Surface],
+    cheap_fit: FitSettings,
+    strategy: str,
+    h: str,
+    expected: list[int],
+) -> None:
+    surface = make_surface(5)
+    trace = run_trial(
+        surface, TrialConfig("tiny", strategy, h, seed=0, budget_fraction=1.0, fit=cheap_fit)
+    )
+    assert trace["cell"].tolist() == expected
+    assert len(trace) == len(expected)
+
+
+def test_blind_path_is_cut_by_the_budget(
+    make_surface: Callable[..., Surface], cheap_fit: FitSettings
+) -> None:
+    trace = run_trial(make_surface(5), TrialConfig("tiny", "spiral", "1", seed=0, fit=cheap_fit))
+    assert trace["cell"].tolist() == SPIRAL[(5, 5, 1)][:13]  # ceil(25 / 2)
+
+
+def test_blind_strategy_ends_with_its_path() -> None:
+    grid = _grid(5, 5)
+    strategy = make_strategy("boustrophedon", grid, 2)
+    visited = np.zeros(grid.size, bool)
+    seen = []
+    while (cell := strategy.next_cell(StepView(grid, 0, visited, 2))) is not None:
+        seen.append(cell)
+        visited[cell] = True
+    assert seen == BOUSTROPHEDON[(5, 5, 2)]
+
+
+def test_blind_strategy_skips_already_visited_waypoints() -> None:
+    grid = _grid(5, 5)
+    strategy = make_strategy("boustrophedon", grid, 1)
+    visited = np.zeros(grid.size, bool)
+    visited[[0, 1]] = True
+    assert strategy.next_cell(StepView(grid, 0, visited, 1)) == 2
+
+
+# --- registry and horizons -----------------------------------------------------------
+
+
+def test_registry_holds_the_four_strategies_and_their_paper_horizons() -> None:
+    assert set(REGISTRY) >= {"gpal", "gpal_jump", "spiral", "boustrophedon"}
+    assert tuple(REGISTRY["gpal"].horizons) == ("1", "3", "global")
+    assert tuple(REGISTRY["gpal_jump"].horizons) == ("1", "2", "3", "5", "7", "10", "global")
+    assert tuple(REGISTRY["spiral"].horizons) == ("1", "2", "4")
+    assert tuple(REGISTRY["boustrophedon"].horizons) == ("1", "2", "5", "10")
+    assert not REGISTRY["spiral"].allows_global and REGISTRY["gpal"].allows_global
+    assert REGISTRY["gpal"].factory.science_driven
+    assert not REGISTRY["spiral"].factory.science_driven
+
+
+def test_registry_refuses_duplicates() -> None:
+    before = dict(REGISTRY)
+
+    class Dummy:
+        """A throwaway strategy."""
+
+        science_driven = False
+
+        def next_cell(self, view: StepView) -> int | None:
+            return None
+
+    try:
+        register("test_dummy_strategy", horizons=("1",), allows_global=False)(Dummy)
+        assert REGISTRY["test_dummy_strategy"].factory is Dummy
+        with pytest.raises(StrategyError, match="registered twice"):
+            register("test_dummy_strategy", horizons=("1",), allows_global=False)(Dummy)
+        with pytest.raises(StrategyError, match="registered twice"):
+            register("gpal", horizons=("1",), allows_global=True)(Dummy)
+        assert REGISTRY["gpal"].factory is before["gpal"].factory
+    finally:
+        REGISTRY.pop("test_dummy_strategy", None)
+    assert before == REGISTRY
+
+
+def test_unknown_strategy_lists_the_known_ones() -> None:
+    with pytest.raises(StrategyError) as err:
+        get_info("zigzag")
+    message = str(err.value)
+    assert "\n" not in message
+    for name in ("boustrophedon", "gpal", "gpal_jump", "spiral"):
+        assert name in message
+
+
+@pytest.mark.parametrize(
+    ("strategy", "text", "expected"),
+    [
+        ("gpal", "1", 1),
+        ("gpal", " 3 ", 3),
+        ("gpal", 3, 3),
+        ("gpal", "global", None),
+        ("gpal_jump", "global", None),
+        ("spiral", "4", 4),
+        ("boustrophedon", "10", 10),
+    ],
+)
+def test_parse_horizon_accepts(strategy: str, text: str | int, expected: int | None) -> None:
+    assert parse_horizon(strategy, text) == expected
+
+
+@pytest.mark.parametrize(
+    ("strategy", "text"),
+    [
+        ("gpal", "0"),
+        ("gpal", "-1"),
+        ("gpal", "1.5"),
+        ("gpal", "two"),
+        ("gpal", ""),
+        ("gpal_jump", "-3"),
+        ("spiral", "global"),
+        ("boustrophedon", "global"),
+        ("spiral", "0"),
+        ("boustrophedon", "2.0"),
+    ],
+)
+def test_parse_horizon_rejects(strategy: str, text: str) -> None:
+    with pytest.raises(StrategyError) as err:
+        parse_horizon(strategy, text)
+    message = str(err.value)
+    assert "\n" not in message
+    assert strategy in message
+    assert "positive integer" in message
+    assert ("or 'global'" in message) == REGISTRY[strategy].allows_global
+
+
+# --- StepView helpers ----------------------------------------------------------------
+
+
+def _view(
+    position: int,
+    visited: list[int],
+    horizon: int | None = None,
+    variance: np.ndarray | None = None,
+    n: int = 5,
+) -> StepView:
+    grid = _grid(n, n)
+    mask = np.zeros(grid.size, bool)
+    mask[visited] = True
+    mean = None if variance is None else np.zeros(grid.size)
+    return StepView(grid, position, mask, horizon, mean, variance)
+
+
+def _peak(cell: int, n: int = 25) -> np.ndarray:
+    var = np.linspace(0.1, 0.2, n)  # a gentle ramp so only the peak decides
+    var[cell] = 1.0
+    return var
+
+
+def test_nearest_unvisited_ties_lowest_index_then_toward() -> None:
+    view = _view(12, [12])
+    # 7, 11, 13, 17 are all one dx away: lowest index wins without a target
+    assert view.nearest_unvisited() == 7
+    # toward corner 24 = (4, 4): 13 and 17 are both sqrt(5) from it, 13 is lower
+    assert view.nearest_unvisited(toward=24) == 13
+    # toward corner 0 = (0, 0): 7 and 11 tie, 7 is lower
+    assert view.nearest_unvisited(toward=0) == 7
+    # toward 20 = (4, 0): 11 and 17 tie at sqrt(5), 11 is lower
+    assert view.nearest_unvisited(toward=20) == 11
+    assert _view(0, list(range(25))).nearest_unvisited() is None
+
+
+def test_nearest_unvisited_measures_true_distance() -> None:
+    # from corner 0 with the 2 x 2 block visited: 2 and 10 are 2 dx away, 7 and 11 sqrt(5)
+    view = _view(0, [0, 1, 5, 6])
+    assert view.nearest_unvisited() == 2
+    assert view.nearest_unvisited(toward=20) == 10
+
+
+def test_argmax_variance_ties_lowest_index() -> None:
+    view = _view(12, [12], variance=np.full(25, 0.5))
+    assert view.argmax_variance(np.array([20, 3, 7])) == 3
+    view = _view(12, [12], variance=_peak(20))
+    assert view.argmax_variance(np.array([3, 20, 7])) == 20
+    assert view.argmax_variance(np.array([], dtype=int)) is None
+
+
+# --- gpal and gpal_jump decisions on hand-made posteriors ----------------------------
+
+
+def _decide(strategy: str, view: StepView) -> int | None:
+    return make_strategy(strategy, view.grid, view.horizon).next_cell(view)
+
+
+def test_gpal_steps_to_the_neighbour_closest_to_the_peak() -> None:
+    assert _decide("gpal", _view(12, [12], None, _peak(24))) == 18
+    assert _decide("gpal", _view(12, [12], None, _peak(22))) == 17
+    # 18 visited: 13 and 17 tie at sqrt(5) from 24, lowest index wins
+    assert _decide("gpal", _view(12, [12, 18], None, _peak(24))) == 13
+
+
+def test_gpal_horizon_limits_the_target() -> None:
+    var = _peak(24)
+    var[6] = 0.9  # best inside the 3 x 3 square around 12
+    assert _decide("gpal", _view(12, [12], 1, var)) == 6
+    assert _decide("gpal", _view(12, [12], None, var)) == 18
+
+
+def test_gpal_boxed_in_drives_to_nearest_unvisited_toward_the_peak() -> None:
+    visited = [0, 1, 5, 6]
+    assert _decide("gpal", _view(0, visited, None, _peak(20))) == 10
+    assert _decide("gpal", _view(0, visited, None, _peak(4))) == 2
+
+
+def test_gpal_jump_drives_to_the_peak_within_its_horizon() -> None:
+    var = _peak(24)
+    var[8] = 0.9
+    assert _decide("gpal_jump", _view(12, [12], None, var)) == 24
+    assert _decide("gpal_jump", _view(12, [12], 1, var)) == 8
+    assert _decide("gpal_jump", _view(12, [12], 2, var)) == 24
+
+
+def test_gpal_jump_with_an_exhausted_horizon_drives_to_nearest_unvisited() -> None:
+    square = [6, 7, 8, 11, 12, 13, 16, 17, 18]
+    # 2, 10, 14, 22 are all 2 dx away; the lowest index wins
+    assert _decide("gpal_jump", _view(12, square, 1, _peak(24))) == 2
+
+
+# --- every strategy x every paper horizon in a real (tiny) trial -----------------------
+
+CASES = [(name, h) for name in sorted(REGISTRY) for h in REGISTRY[name].horizons]
+
+
+def _cheb(grid: Grid, a: int, b: int) -> int:
+    (a1, a2), (b1, b2) = grid.ij(a), grid.ij(b)
+    return max(abs(a1 - b1), abs(a2 - b2))
+
+
+def _nearest_distance(grid: Grid, position: int, visited: set[int]) -> float:
+    free = np.array([c for c in range(grid.size) if c not in visited])
+    return float(np.min(grid.distances_from(position)[free]))
+
+
+def _check_moves(trace: pd.DataFrame, grid: Grid, horizon: int | None, jump: bool) -> int:
+    """Assert each move's rule; return how many moves took the no-free-cell fallback."""
+    cells = trace["cell"].tolist()
+    fallbacks = 0
+    for k in range(1, len(cells)):
+        prev, cell, visited = cells[k - 1], cells[k], set(cells[:k])
+        explore = trace["phase"].iloc[k] == "explore"
+        if jump and explore:
+            area = set(grid.within(prev, horizon).tolist())
+        else:  # the initial walk and gpal both move to an 8-neighbour
+            area = set(grid.neighbours(prev).tolist())
+        if area - visited:
+            if jump and explore:
+                assert cell in area, f"move {k}: {prev} -> {cell} leaves horizon {horizon}"
+            else:
+                assert _cheb(grid, prev, cell) == 1, f"move {k}: {prev} -> {cell} not 1 step"
+        else:
+            fallbacks += 1
+            got = grid.distance(prev, cell)
+            assert got == pytest.approx(_nearest_distance(grid, prev, visited)), k
+    return fallbacks
+
+
+@pytest.mark.parametrize(("strategy", "h"), CASES)
+def test_every_strategy_and_horizon_runs_on_a_small_grid(
+    make_surface: Callable[..., Surface], cheap_fit: FitSettings, strategy: str, h: str
+) -> None:
+    surface = make_surface(7)
+    config = TrialConfig("tiny", strategy, h, seed=1, n0=5, fit=cheap_fit)
+    trace = run_trial(surface, config)
+    cells = trace["cell"].to_numpy()
+    n_max = math.ceil(surface.size / 2)
+    horizon = parse_horizon(strategy, h)
+
+    assert ((cells >= 0) & (cells < surface.size)).all()
+    assert len(set(cells.tolist())) == len(trace)  # never resamples
+    np.testing.assert_array_equal(trace["x1"], surface.grid.coords[cells, 0])
+    np.testing.assert_array_equal(trace["x2"], surface.grid.coords[cells, 1])
+    np.testing.assert_array_equal(trace["step"], np.arange(len(trace)))
+    assert trace["rmse_true"].notna().any()  # at least one model was fitted
+    if REGISTRY[strategy].factory.science_driven:
+        assert len(trace) == n_max
+        _check_moves(trace, surface.grid, horizon, jump=strategy == "gpal_jump")
+    else:
+        path = make_strategy(strategy, surface.grid, horizon).path  # type: ignore[attr-defined]
+        assert cells.tolist() == path[:n_max]
+
+
+def test_gpal_moves_one_step_on_a_long_run(
+    make_surface: Callable[..., Surface], cheap_fit: FitSettings
+) -> None:
+    """A whole-grid gpal run: every move is one king step unless boxed in."""
+    surface = make_surface(5)
+    config = TrialConfig("tiny", "gpal", "global", seed=2, n0=3, budget_fraction=1.0, fit=cheap_fit)
+    trace = run_trial(surface, config)
+    assert sorted(trace["cell"]) == list(range(25))
+    assert _check_moves(trace, surface.grid, None, jump=False) >= 1  # boxed in at least once
+
+
+def test_gpal_jump_horizon_one_exhausts_and_falls_back(
+    make_surface: Callable[..., Surface], cheap_fit: FitSettings
+) -> None:
+    """Covering the whole grid with h = 1 must hit an empty horizon (D6) and not hang."""
+    surface = make_surface(5)
+    config = TrialConfig("tiny", "gpal_jump", "1", seed=2, n0=3, budget_fraction=1.0, fit=cheap_fit)
+    trace = run_trial(surface, config)
+    assert sorted(trace["cell"]) == list(range(25))
+    assert _check_moves(trace, surface.grid, 1, jump=True) >= 1
