@@ -8,7 +8,6 @@ from pathlib import Path
 
 import pytest
 import yaml
-
 from workflow_runs import REPO, TINY, copy_workflow, query, snakemake
 
 pytestmark = pytest.mark.pipeline

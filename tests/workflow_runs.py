@@ -54,7 +54,11 @@ def snakemake(
     if configfile:
         command += ["--configfile", configfile]
     result = subprocess.run(
-        command, cwd=workdir, env=snakemake_env(), capture_output=True, text=True,
+        command,
+        cwd=workdir,
+        env=snakemake_env(),
+        capture_output=True,
+        text=True,
         timeout=timeout,
     )
     if check and result.returncode != 0:

@@ -108,7 +108,10 @@ def cmd_trial(args: argparse.Namespace) -> None:
 
     _check_writable(Path(args.out))
     settings = _settings_from_json(args.settings_json)
-    fit = FitSettings(**{**settings.pop("fit", {}), "mode": args.fit})  # type: ignore[arg-type]
+    fit_settings = dict(settings.pop("fit", {}))  # type: ignore[call-overload]
+    if args.fit and fit_settings.get("mode", args.fit) != args.fit:
+        _fail(f"--fit {args.fit} contradicts fit.mode {fit_settings['mode']!r} in --settings-json")
+    fit = FitSettings(**{**fit_settings, "mode": args.fit or fit_settings.get("mode", "paper")})
     config = TrialConfig(
         surface=args.surface,
         strategy=args.strategy,
@@ -211,7 +214,11 @@ def build_parser() -> argparse.ArgumentParser:
     trial.add_argument("--horizon", required=True, help="cells (Chebyshev) or 'global'")
     trial.add_argument("--seed", required=True, type=int)
     trial.add_argument("--out", required=True, help="trace Parquet file to write")
-    trial.add_argument("--fit", choices=("paper", "fast"), default="paper")
+    trial.add_argument(
+        "--fit",
+        choices=("paper", "fast"),
+        help="GP fit mode (default: settings' fit.mode, else paper)",
+    )
     trial.add_argument("--settings-json", help="JSON: n0, budget_fraction, base_seed, fit, ...")
     trial.add_argument(
         "--plugin", action="append", default=[], help="Python file registering a strategy"

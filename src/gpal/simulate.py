@@ -43,6 +43,7 @@ class TrialConfig:
     fit: FitSettings = field(default_factory=FitSettings)
 
     def __post_init__(self) -> None:
+        object.__setattr__(self, "horizon", str(self.horizon))  # "3" and 3 are one horizon
         parse_horizon(self.strategy, self.horizon)
         fit = self.fit
         for name, value, kind, what in (
