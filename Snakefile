@@ -27,6 +27,7 @@ for strategy_rules in sorted(Path(workflow.basedir, "workflow/rules/strategies")
 
 include: "workflow/rules/aggregate.smk"
 include: "workflow/rules/figures.smk"
+include: "workflow/rules/report.smk"
 
 
 rule all:
@@ -34,3 +35,4 @@ rule all:
     input:
         database="results/gpal.duckdb",
         figures=figure_files(),
+        reproduction="results/reproduction.md",

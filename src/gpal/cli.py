@@ -169,6 +169,8 @@ def cmd_plot(args: argparse.Namespace) -> None:
     with duckdb.connect(args.database, read_only=True) as con:
         if args.kind == "surfaces":
             plotting.plot_surfaces(con, Path(args.out[0]))
+        elif args.kind == "learning-curves":
+            plotting.plot_learning_curves(con, args.surface, Path(args.out[0]))
         elif args.kind == "boxplots":
             plotting.plot_boxplots(con, args.surface, Path(args.out[0]))
         else:
@@ -177,6 +179,17 @@ def cmd_plot(args: argparse.Namespace) -> None:
             for strategy, out in zip(args.strategy, args.out, strict=True):
                 plotting.plot_example(con, args.surface, strategy, Path(out))
     print(f"figures: {' '.join(args.out)}", file=sys.stderr)
+
+
+def cmd_report(args: argparse.Namespace) -> None:
+    from gpal.report import update_readme, write_report
+
+    if args.update_readme:
+        update_readme(Path(args.update_readme), Path(args.headline))
+        print(f"{args.update_readme}: headline updated from {args.headline}", file=sys.stderr)
+        return
+    write_report(Path(args.database), Path(args.out), Path(args.csv), Path(args.headline))
+    print(f"report: {args.out}, {args.csv}, {args.headline}", file=sys.stderr)
 
 
 def _check_writable(path: Path) -> None:
@@ -247,12 +260,22 @@ def build_parser() -> argparse.ArgumentParser:
     db.set_defaults(func=cmd_build_db)
 
     plot = sub.add_parser("plot", help="draw one figure from the database")
-    plot.add_argument("kind", choices=("surfaces", "boxplots", "examples"))
+    plot.add_argument("kind", choices=("surfaces", "boxplots", "examples", "learning-curves"))
     plot.add_argument("--database", required=True)
     plot.add_argument("--surface")
     plot.add_argument("--strategy", nargs="+", default=[], help="examples: one per figure")
     plot.add_argument("--out", nargs="+", required=True, help="figure file(s)")
     plot.set_defaults(func=cmd_plot)
+
+    report = sub.add_parser("report", help="the reproduction report (claims vs our results)")
+    report.add_argument("--database", default="results/gpal.duckdb")
+    report.add_argument("--out", default="results/reproduction.md")
+    report.add_argument("--csv", default="results/reproduction.csv")
+    report.add_argument("--headline", default="results/reproduction_headline.txt")
+    report.add_argument(
+        "--update-readme", metavar="README", help="only rewrite README's headline block"
+    )
+    report.set_defaults(func=cmd_report)
     return parser
 
 

@@ -3,7 +3,8 @@
 Tables: ``surfaces`` (facts per surface), ``surface_cells`` (every cell's truth and
 elevation), ``trials`` (one row per trial with its configuration), ``metrics`` (one
 row per trial, :func:`gpal.metrics.trial_metrics`), ``final_predictions`` (the last
-model's mean and variance per cell) and ``summary`` (``sql/summary.sql``); and a
+model's mean and variance per cell), ``summary`` (``sql/summary.sql``) and
+``compat_metrics`` (what the authors' scripts measured, ``sql/compat.sql``); and a
 ``traces`` view over the trace files. The database is built in a temporary file and
 renamed, so a failed build leaves no half-written database.
 """
@@ -143,6 +144,7 @@ def build_database(
             files = ", ".join(f"'{Path(p).as_posix()}'" for p in trace_paths)
             con.execute(f"CREATE VIEW traces AS SELECT * FROM read_parquet([{files}])")
             con.execute(sql("summary.sql"))
+            con.execute(sql("compat.sql"))
         os.replace(tmp, out)
     finally:
         tmp.unlink(missing_ok=True)

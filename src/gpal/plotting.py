@@ -182,3 +182,33 @@ def plot_example(con: duckdb.DuckDBPyConnection, surface: str, strategy: str, ou
     fig.suptitle(f"{surface}: {strategy}, horizon {horizon}, seed {seed}")
     fig.tight_layout()
     _save(fig, out)
+
+
+LEARNING_CURVES_SQL = """
+SELECT strategy, horizon, step + 1 AS samples,
+       median(rmse_true) AS rmse, median(distance_cum) AS distance, count(*) AS trials
+FROM traces
+WHERE surface = ? AND rmse_true IS NOT NULL
+GROUP BY strategy, horizon, step
+ORDER BY strategy, horizon, step
+"""
+
+
+def plot_learning_curves(con: duckdb.DuckDBPyConnection, surface: str, out: Path) -> None:
+    """Median global RMSE over seeds vs samples and vs distance, per strategy x horizon."""
+    curves = con.execute(LEARNING_CURVES_SQL, [surface]).df()
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4.5), layout="constrained")
+    for (strategy, horizon), group in sorted(
+        curves.groupby(["strategy", "horizon"]), key=lambda kv: (kv[0][0], _horizon_key(kv[0][1]))
+    ):
+        style = "-" if strategy.startswith("gpal") else "--"
+        name = f"{strategy} {horizon}"
+        axes[0].plot(group.samples, group.rmse, style, lw=1.2, label=name)
+        axes[1].plot(group.distance, group.rmse, style, lw=1.2, label=name)
+    for ax, xlabel in zip(axes, ("samples", "distance (km)"), strict=True):
+        ax.set_yscale("log")
+        ax.set_xlabel(xlabel)
+        ax.set_ylabel("median global RMSE")
+    axes[1].legend(fontsize=7, ncol=2)
+    fig.suptitle(f"{surface}: median learning curves over seeds")
+    _save(fig, out)

@@ -1,0 +1,62 @@
+-- What the authors' public scripts measured, recomputed from our traces
+-- (ALGORITHM.md "Compat" and defects D3, D4, D10), one row per trial:
+--   * error curve: RMSE over the cells not yet visited (D3), column rmse_unvisited;
+--   * distance: the sum of SQUARED step lengths, sqrt((dx^2 + dy^2)^2) (D4);
+--   * convergence (D10): e0 = the curve's maximum; at least 10 values must lie in the
+--     bottom 5 % of its range; the settle index is then the first model whose tail
+--     (from it to the second-to-last model; the last value is excluded) stays within
+--     +-2 % of that tail's mean.
+CREATE OR REPLACE TABLE compat_metrics AS
+WITH steps AS (
+    SELECT surface, strategy, horizon, seed, step, rmse_unvisited AS e,
+           sum(distance * distance) OVER (
+               PARTITION BY surface, strategy, horizon, seed ORDER BY step
+           ) AS distance_sq_cum
+    FROM traces
+),
+models AS (
+    SELECT *,
+           row_number() OVER trial - 1 AS k,
+           count(*) OVER whole AS n_models,
+           max(e) OVER whole AS e_max,
+           min(e) OVER whole AS e_min
+    FROM steps
+    WHERE e IS NOT NULL
+    WINDOW trial AS (PARTITION BY surface, strategy, horizon, seed ORDER BY step),
+           whole AS (PARTITION BY surface, strategy, horizon, seed)
+),
+tails AS (
+    SELECT *,
+           avg(e) OVER tail AS tail_mean,
+           max(e) OVER tail AS tail_max,
+           min(e) OVER tail AS tail_min
+    FROM models
+    WHERE k < n_models - 1
+    WINDOW tail AS (
+        PARTITION BY surface, strategy, horizon, seed ORDER BY k
+        ROWS BETWEEN CURRENT ROW AND UNBOUNDED FOLLOWING
+    )
+),
+bottom AS (
+    SELECT surface, strategy, horizon, seed,
+           count(*) FILTER (WHERE e <= e_min + 0.05 * (e_max - e_min)) AS n_bottom
+    FROM models
+    GROUP BY surface, strategy, horizon, seed
+),
+settled AS (
+    SELECT surface, strategy, horizon, seed, min(k) AS k_settle
+    FROM tails
+    WHERE tail_max <= 1.02 * tail_mean AND tail_min >= 0.98 * tail_mean
+    GROUP BY surface, strategy, horizon, seed
+)
+SELECT b.surface, b.strategy, b.horizon, b.seed,
+       coalesce(b.n_bottom >= 10 AND s.k_settle IS NOT NULL, false) AS compat_converged,
+       CASE WHEN b.n_bottom >= 10 THEN m.step + 1 END               AS compat_samples,
+       CASE WHEN b.n_bottom >= 10 THEN m.distance_sq_cum END        AS compat_distance,
+       CASE WHEN b.n_bottom >= 10 THEN m.e END                      AS compat_rmse
+FROM bottom b
+LEFT JOIN settled s USING (surface, strategy, horizon, seed)
+LEFT JOIN models m
+       ON m.surface = b.surface AND m.strategy = b.strategy AND m.horizon = b.horizon
+      AND m.seed = b.seed AND m.k = s.k_settle
+ORDER BY b.surface, b.strategy, b.horizon, b.seed;

@@ -1,0 +1,45 @@
+"""The reproduction report: the paper's claims beside our measured results."""
+
+
+rule plot_learning_curves:
+    input:
+        database="results/gpal.duckdb",
+    output:
+        figure=report(
+            "results/figures/{surface}_learning_curves.png",
+            category="Reproduction",
+            subcategory="{surface}",
+            caption="../report/learning_curves.rst",
+        ),
+    conda:
+        ENV
+    log:
+        "results/logs/plot_learning_curves/{surface}.log",
+    shell:
+        "gpal plot learning-curves --database {input.database} --surface {wildcards.surface}"
+        " --out {output.figure} 2> {log}"
+
+
+rule write_reproduction:
+    input:
+        database="results/gpal.duckdb",
+        figures=expand("results/figures/{surface}_learning_curves.png", surface=config["surfaces"]),
+    output:
+        report=report(
+            "results/reproduction.md", category="Reproduction", caption="../report/reproduction.rst"
+        ),
+        table="results/reproduction.csv",
+        headline="results/reproduction_headline.txt",
+    conda:
+        ENV
+    log:
+        "results/logs/write_reproduction.log",
+    shell:
+        "gpal report --database {input.database} --out {output.report} --csv {output.table}"
+        " --headline {output.headline} 2> {log}"
+
+
+rule reproduction:
+    default_target: False
+    input:
+        rules.write_reproduction.output,
