@@ -110,19 +110,14 @@ def test_changing_one_strategy_reruns_only_its_trials(tiny_run, tmp_path):
 TOY_POLICY = '''
 """Toy strategy for the extension test: the lowest-index unvisited cell in the horizon."""
 
-from gpal.strategies import StepView, register
+from gpal.strategies import SciencePolicy, StepView, register
 
 
 @register("toy", horizons=("2",), allows_global=False)
-class LowestIndexFirst:
+class LowestIndexFirst(SciencePolicy):
     """Go to the unvisited cell of lowest index within the horizon, else the nearest one."""
 
-    science_driven = True
-
-    def __init__(self, grid, horizon):
-        self.horizon = horizon
-
-    def next_cell(self, view: StepView):
+    def next_cell(self, view: StepView) -> int | None:
         free = view.unvisited(view.within_horizon())
         return int(free.min()) if free.size else view.nearest_unvisited()
 '''

@@ -14,6 +14,7 @@ import pkgutil
 from gpal.strategies.base import (
     REGISTRY,
     Horizon,
+    SciencePolicy,
     StepView,
     Strategy,
     StrategyError,
@@ -42,6 +43,7 @@ _discover()
 __all__ = [
     "REGISTRY",
     "Horizon",
+    "SciencePolicy",
     "StepView",
     "Strategy",
     "StrategyError",

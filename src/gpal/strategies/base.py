@@ -79,6 +79,17 @@ class Strategy(Protocol):
         ...
 
 
+class SciencePolicy:
+    """Base of the science-driven strategies: they start with the initial random walk,
+    then decide from the posterior within their horizon."""
+
+    science_driven: ClassVar[bool] = True
+
+    def __init__(self, grid: Grid, horizon: Horizon) -> None:
+        self.grid = grid
+        self.horizon = horizon
+
+
 @dataclass(frozen=True)
 class StrategyInfo:
     """A registered strategy: how to build it and which horizons it accepts."""

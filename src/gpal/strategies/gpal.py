@@ -2,28 +2,19 @@
 
 from __future__ import annotations
 
-from typing import ClassVar
-
 import numpy as np
 
-from gpal.grid import Grid
-from gpal.strategies.base import Horizon, StepView, register
+from gpal.strategies.base import SciencePolicy, StepView, register
 
 
 @register("gpal", horizons=("1", "3", "global"), allows_global=True)
-class VarianceSeekingStep:
+class VarianceSeekingStep(SciencePolicy):
     """r_Vmax = argmax_{unvisited r in horizon} Var[f(r)]; move ONE step toward it.
 
     The step goes to the unvisited 8-neighbour closest to r_Vmax (ties: lowest cell
     index). If every neighbour is visited, drive to the unvisited cell nearest the
     rover (ties toward r_Vmax). Horizon 1 is the paper's "NN", 3 its "local".
     """
-
-    science_driven: ClassVar[bool] = True
-
-    def __init__(self, grid: Grid, horizon: Horizon) -> None:
-        self.grid = grid
-        self.horizon = horizon
 
     def next_cell(self, view: StepView) -> int | None:
         target = view.argmax_variance(view.unvisited(view.within_horizon()))
