@@ -1,0 +1,123 @@
+"""The reproduction report on the tiny run: structure, verdict vocabulary, computed values."""
+
+from __future__ import annotations
+
+import re
+import subprocess
+import sys
+
+import duckdb
+import pandas as pd
+import pytest
+from workflow_runs import snakemake
+
+from gpal.report import (
+    CLAIMS,
+    NOT,
+    NOT_RUN,
+    PARTLY,
+    REPRODUCED,
+    SURFACE_TITLES,
+    range_verdict,
+    update_readme,
+)
+
+pytestmark = pytest.mark.pipeline
+
+
+@pytest.fixture(scope="module")
+def report_run(tiny_run):
+    """The tiny run with the `reproduction` target built (rule all includes it)."""
+    assert (tiny_run / "results" / "reproduction.md").exists()
+    return tiny_run
+
+
+def test_report_has_one_section_per_surface_and_the_claim_table(report_run):
+    text = (report_run / "results" / "reproduction.md").read_text()
+    for surface in ("parabola_noisy", "lunar_3km"):
+        assert f"## {SURFACE_TITLES[surface]}" in text
+        assert f"figures/{surface}_learning_curves.png" in text
+        assert (report_run / "results" / "figures" / f"{surface}_learning_curves.png").exists()
+    assert "## Noiseless Townsend" not in text  # not in the tiny config
+    assert "| claim" in text and "| verdict" in text
+    assert "Can model error converge without a true reference model?" in text
+
+
+def test_report_csv_twin_matches_the_claims(report_run):
+    table = pd.read_csv(report_run / "results" / "reproduction.csv")
+    assert list(table.columns) == ["surface", "claim", "paper", "ours", "verdict", "reason"]
+    assert set(table.verdict) <= {REPRODUCED, PARTLY, NOT, NOT_RUN}
+    expected = [c.text for c in CLAIMS if c.surface in {"parabola_noisy", "lunar_3km", "all"}]
+    assert table.claim.tolist() == expected
+
+
+def test_headline_counts_are_those_of_the_table(report_run):
+    table = pd.read_csv(report_run / "results" / "reproduction.csv")
+    checked = table[table.verdict != NOT_RUN]
+    first = (report_run / "results" / "reproduction_headline.txt").read_text().splitlines()[0]
+    numbers = [int(n) for n in re.findall(r"\d+", first)]
+    counts = checked.verdict.value_counts()
+    assert numbers[:4] == [
+        len(checked),
+        counts.get(REPRODUCED, 0),
+        counts.get(PARTLY, 0),
+        counts.get(NOT, 0),
+    ]
+
+
+def test_found_minimum_claim_is_computed_from_metrics(report_run):
+    with duckdb.connect(str(report_run / "results" / "gpal.duckdb"), read_only=True) as con:
+        found = con.execute(
+            "SELECT strategy, horizon, avg((abs(min_error) < 1e-9)::INT) AS rate FROM metrics "
+            "WHERE surface = 'lunar_3km' AND strategy = 'gpal' GROUP BY ALL ORDER BY horizon"
+        ).df()
+    table = pd.read_csv(report_run / "results" / "reproduction.csv")
+    row = table[table.claim.str.startswith("the GPAL strategies can consistently identify")]
+    for horizon, rate in zip(found.horizon, found.rate, strict=True):
+        name = {"1": "NN", "3": "local", "global": "global"}[horizon]
+        assert f"GPAL {name} {100 * rate:.0f}%" in row.ours.iloc[0]
+
+
+def test_range_verdict_rules():
+    import numpy as np
+
+    assert range_verdict(np.array([60.0, 70.0, 80.0]), 54, 107) == REPRODUCED
+    assert range_verdict(np.array([100.0, 120.0, 130.0]), 54, 107) == PARTLY
+    assert range_verdict(np.array([150.0, 160.0]), 54, 107) == NOT
+    assert range_verdict(np.array([]), 54, 107) == NOT
+
+
+def test_update_readme_replaces_only_the_headline_block(tmp_path):
+    readme = tmp_path / "README.md"
+    readme.write_text("top\n<!-- headline:start -->\n- old\n<!-- headline:end -->\nbottom\n")
+    headline = tmp_path / "h.txt"
+    headline.write_text("one\ntwo\nthree\n")
+    update_readme(readme, headline)
+    assert readme.read_text() == (
+        "top\n<!-- headline:start -->\n- one\n- two\n- three\n<!-- headline:end -->\nbottom\n"
+    )
+
+
+def test_report_target_reruns_from_the_database_alone(report_run, tmp_path):
+    out = tmp_path / "again.md"
+    subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "gpal.cli",
+            "report",
+            "--database",
+            "results/gpal.duckdb",
+            "--out",
+            str(out),
+            "--csv",
+            str(tmp_path / "again.csv"),
+            "--headline",
+            str(tmp_path / "again.txt"),
+        ],
+        cwd=report_run,
+        check=True,
+        capture_output=True,
+    )
+    assert out.read_text() == (report_run / "results" / "reproduction.md").read_text()
+    assert "Nothing to be done" in snakemake(report_run, "-n", "reproduction").stdout
