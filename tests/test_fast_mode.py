@@ -1,0 +1,260 @@
+"""``fit: fast``: the paper's model and fit, on a schedule, with an exact posterior in between.
+
+Small and quick on purpose (tiny grids, a few Adam steps); no timing assertions.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from pathlib import Path
+
+import gpytorch
+import numpy as np
+import pandas as pd
+import pyarrow.parquet as pq
+import pytest
+import torch
+
+from gpal.benchmarks import speed, validate
+from gpal.gp import (
+    DTYPE,
+    FitSettings,
+    GridPosterior,
+    Learner,
+    MarginalLikelihood,
+    adam_fit,
+    default_raw_vector,
+    due_for_refit,
+    load_raw_vector,
+    new_model,
+    raw_vector,
+    train,
+)
+from gpal.simulate import TrialConfig, run_trial
+from gpal.storage import TIMING_COLUMNS, to_table
+from gpal.surfaces import Surface
+
+Factory = Callable[..., Surface]
+#: A schedule that refits densely, then sparsely, within a 13-sample tiny trial.
+TINY_FAST = FitSettings(mode="fast", iterations=5, dense_until=5, refit_growth=0.25, cost_knee=6)
+
+
+def _data(n: int, seed: int = 0) -> tuple[torch.Tensor, torch.Tensor]:
+    rng = np.random.default_rng(seed)
+    x = torch.as_tensor(rng.uniform(-1, 1, (n, 2)), dtype=DTYPE)
+    y = torch.sin(3 * x[:, 0]) + x[:, 1] ** 2 + 0.05 * torch.as_tensor(rng.normal(size=n))
+    return x, y
+
+
+def _expected_refits(n0: int, n_max: int, s: FitSettings) -> list[bool]:
+    """The documented schedule, written out independently of gp.due_for_refit."""
+    flags, last = [], None
+    for n in range(n0, n_max + 1):
+        final = n == n_max and n_max <= s.final_refit_max
+        if last is not None and n > s.dense_until and not final:
+            growth = s.refit_growth * max(1.0, last / s.cost_knee) ** 2
+            refit = n >= max(last + 1, math.ceil((1 + growth) * last - 1e-9))
+        else:
+            refit = True
+        flags.append(refit)
+        last = n if refit else last
+    return flags
+
+
+@pytest.fixture(scope="module")
+def tiny(make_surface: Factory) -> Surface:
+    return make_surface(5)
+
+
+@pytest.fixture(scope="module")
+def traces(tiny: Surface) -> dict[str, pd.DataFrame]:
+    """The same tiny trial (13 samples, models from sample 3) in both modes."""
+    paper = FitSettings(mode="paper", iterations=5)
+    return {
+        mode: run_trial(tiny, TrialConfig("tiny", "gpal", "1", seed=3, n0=3, fit=fit))
+        for mode, fit in (("paper", paper), ("fast", TINY_FAST))
+    }
+
+
+def test_objective_is_gpytorchs_exact_mll_with_its_gradient() -> None:
+    x, y = _data(15)
+    model = new_model(x, y)
+    with torch.no_grad():  # move away from the defaults so every gradient entry matters
+        model.covar_module.raw_outputscale.fill_(0.3)
+        model.likelihood.noise_covar.raw_noise.fill_(-2.0)
+    model.train()
+    mll = gpytorch.mlls.ExactMarginalLogLikelihood(model.likelihood, model)
+    loss = -mll(model(x), y)
+    loss.backward()
+    autograd = torch.cat(
+        [
+            model.mean_module.raw_constant.grad.reshape(-1),
+            model.covar_module.raw_outputscale.grad.reshape(-1),
+            model.covar_module.base_kernel.raw_lengthscale.grad.reshape(-1),
+            model.likelihood.noise_covar.raw_noise.grad.reshape(-1),
+        ]
+    )
+    objective = MarginalLikelihood(x, y)
+    raw = raw_vector(model)
+    assert objective.value(raw) == pytest.approx(float(loss.detach()), abs=1e-10)
+    np.testing.assert_allclose(objective.gradient(raw).numpy(), autograd.numpy(), atol=1e-10)
+
+
+def test_adam_fit_is_the_papers_training_loop() -> None:
+    x, y = _data(12, seed=1)
+    reference = new_model(x, y)
+    train(reference, iterations=30, lr=0.1)
+    raw = adam_fit(MarginalLikelihood(x, y), default_raw_vector(), iterations=30, lr=0.1)
+    np.testing.assert_allclose(raw.numpy(), raw_vector(reference).numpy(), atol=1e-7)
+
+
+def test_fast_trace_has_the_paper_schema_and_row_count(traces: dict[str, pd.DataFrame]) -> None:
+    paper, fast = traces["paper"], traces["fast"]
+    assert len(fast) == len(paper) == 13
+    assert list(fast.columns) == list(paper.columns)
+    assert to_table(fast).schema.equals(to_table(paper).schema)
+    for column in ("step", "phase"):
+        assert fast[column].tolist() == paper[column].tolist()
+    assert fast["rmse_true"].notna().tolist() == paper["rmse_true"].notna().tolist()
+    assert paper.loc[paper["rmse_true"].notna(), "refit"].all()
+
+
+def test_refit_flags_follow_the_documented_schedule(traces: dict[str, pd.DataFrame]) -> None:
+    fast = traces["fast"]
+    models = fast[fast["rmse_true"].notna()]
+    refit = models["refit"].astype(bool)
+    n = (models["step"] + 1).tolist()
+    assert refit.tolist() == _expected_refits(n[0], n[-1], TINY_FAST)
+    assert not refit.all()  # the schedule did skip refits in this trial
+    stale = models[~refit]
+    for column in ("outputscale", "lengthscale1", "noise"):  # skipped steps keep the values
+        previous = models[column].shift()
+        assert (stale[column] == previous[stale.index]).all()
+
+
+def test_default_schedule_is_dense_then_geometric_then_widening() -> None:
+    settings = FitSettings(mode="fast")
+    for budget in (221, 313, 1301):
+        flags = _flags(budget, settings)
+        refits = [n for n, flag in zip(range(10, budget + 1), flags, strict=True) if flag]
+        dense = list(range(10, settings.dense_until + 1))
+        assert refits == [*dense, *_sparse_refits(settings, budget)]
+        assert (refits[-1] == budget) == (budget <= settings.final_refit_max)
+    assert _sparse_refits(settings, 221)[:4] == [55, 61, 68, 75]  # every 10 % more data
+    assert _sparse_refits(settings, 1301)[-3:] == [520, 677, 1022]  # widening above 300
+    assert all(due_for_refit(n, n - 1, FitSettings(mode="paper")) for n in range(2, 30))
+
+
+def _flags(budget: int, settings: FitSettings) -> list[bool]:
+    last: int | None = None
+    flags = []
+    for n in range(10, budget + 1):
+        flags.append(due_for_refit(n, last, settings, capacity=budget))
+        last = n if flags[-1] else last
+    return flags
+
+
+def _sparse_refits(s: FitSettings, n_max: int) -> list[int]:
+    """Refits after the dense phase, from the docstring's formula."""
+    out, last = [], s.dense_until
+    while True:
+        growth = s.refit_growth * max(1.0, last / s.cost_knee) ** 2
+        last = max(last + 1, math.ceil((1 + growth) * last - 1e-9))
+        if last >= n_max:  # the budget's model: refitted if scheduled or small enough
+            return [*out, n_max] if last == n_max or n_max <= s.final_refit_max else out
+        out.append(last)
+
+
+def test_fast_with_every_step_refitted_reproduces_paper(tiny: Surface) -> None:
+    """The fast implementation of the fit is the paper's: only the schedule differs."""
+    dense = FitSettings(mode="fast", iterations=5, dense_until=10**6)
+    paper = FitSettings(mode="paper", iterations=5)
+    runs = [
+        run_trial(tiny, TrialConfig("tiny", "gpal", "1", 3, n0=3, fit=f)) for f in (dense, paper)
+    ]
+    assert runs[0]["cell"].tolist() == runs[1]["cell"].tolist()
+    for column in ("rmse_true", "loo_rmse", "outputscale", "lengthscale1", "noise", "nll"):
+        np.testing.assert_allclose(runs[0][column], runs[1][column], rtol=1e-6, atol=1e-9)
+
+
+def test_incremental_posterior_equals_from_scratch_at_the_end_of_a_fast_run(
+    traces: dict[str, pd.DataFrame], tiny: Surface
+) -> None:
+    fast = traces["fast"]
+    cells = fast["cell"].tolist()
+    y = fast["y_obs"].to_numpy()
+    settings = FitSettings(mode="fast", iterations=5, dense_until=4, refit_growth=1.0)
+    learner = Learner(tiny.grid.coords, capacity=100, settings=settings)  # no final refit
+    refits = [learner.update(cells[:n], y[:n]).refit for n in range(3, len(cells) + 1)]
+    assert refits[-4:] == [False] * 4  # the last models were exact appends
+    assert learner.model is not None and learner.posterior is not None
+    scratch = GridPosterior(learner.model, torch.as_tensor(tiny.grid.coords), 100)
+    scratch.reset(cells, y)
+    grown = learner.posterior
+    assert grown.cells == scratch.cells
+    np.testing.assert_allclose(grown.mean, scratch.mean, rtol=0, atol=1e-8)
+    np.testing.assert_allclose(grown.variance, scratch.variance, rtol=0, atol=1e-8)
+    np.testing.assert_allclose(grown.loo_residuals(), scratch.loo_residuals(), rtol=0, atol=1e-8)
+    assert grown.neg_log_marginal_likelihood() == pytest.approx(
+        scratch.neg_log_marginal_likelihood(), abs=1e-8
+    )
+
+
+def test_a_refit_loads_the_fitted_values_into_the_model() -> None:
+    x, y = _data(8, seed=2)
+    learner = Learner(x.numpy(), capacity=8, settings=FitSettings(mode="fast", iterations=7))
+    record = learner.update(list(range(8)), y.numpy())
+    raw = adam_fit(MarginalLikelihood(x, y), default_raw_vector(), 7, 0.1)
+    model = new_model(x, y)
+    load_raw_vector(model, raw)
+    assert record.refit
+    assert learner.model is not None
+    np.testing.assert_allclose(raw_vector(learner.model).numpy(), raw.numpy(), atol=1e-12)
+
+
+def test_validate_compares_fast_median_with_paper_iqr() -> None:
+    paper = np.array([1.0, 2.0, 3.0, 4.0, 5.0])
+    inside = validate.compare_one("s", "3", "final_rmse", paper, np.array([2.5, 3.5, 9.0]), 5)
+    outside = validate.compare_one("s", "3", "final_rmse", paper, np.array([4.5, 5.0, 6.0]), 5)
+    missing = validate.compare_one("s", "3", "samples_to_converge", paper, np.full(3, np.nan), 5)
+    few = validate.compare_one("s", "3", "samples_to_converge", np.array([1.0, np.nan]), paper, 2)
+    assert (inside.paper_q1, inside.paper_q3, inside.fast_median) == (2.0, 4.0, 3.5)
+    assert [c.status for c in (inside, outside, missing, few)] == [
+        "inside",
+        "outside",
+        "fast has no value",
+        "n/a",
+    ]
+    ok, line = validate.verdict([inside, few])
+    assert ok and line.startswith("VERDICT: fast may become the default")
+    ok, line = validate.verdict([inside, outside])
+    assert not ok and "s/h=3/final_rmse" in line
+
+
+def test_validate_end_to_end_on_traces(
+    traces: dict[str, pd.DataFrame], tiny: Surface, tmp_path: Path
+) -> None:
+    from gpal.database import surface_facts
+
+    for mode, trace in traces.items():
+        for seed in (0, 1):
+            path = tmp_path / f"fit={mode}/surface=tiny/strategy=gpal/horizon=1/seed={seed}.parquet"
+            path.parent.mkdir(parents=True, exist_ok=True)
+            pq.write_table(to_table(trace.assign(seed=seed)), path)
+    index = validate.find_traces(tmp_path)
+    assert len(index) == 4
+    _, comparisons = validate.run(index, tmp_path / "out", lambda name: surface_facts(tiny))
+    assert {c.metric for c in comparisons} == set(validate.METRICS)
+    table = pd.read_csv(tmp_path / "out" / "fast_vs_paper.csv")
+    assert len(table) == len(validate.METRICS)
+    text = (tmp_path / "out" / "fast_vs_paper.md").read_text()
+    assert text.rstrip().splitlines()[-1].startswith("VERDICT:")
+
+
+def test_speed_step_table_sums_to_the_trial_time(traces: dict[str, pd.DataFrame]) -> None:
+    trace = traces["fast"]
+    table = speed.step_table(trace, block=5)
+    assert table["block_seconds"].sum() == pytest.approx(trace["step_seconds"].sum())
+    assert table["refits"].sum() == int(trace["refit"].fillna(False).sum())
+    assert set(TIMING_COLUMNS) <= set(trace.columns)
