@@ -15,6 +15,10 @@ rule build_database:
         ENV
     log:
         "results/logs/build_database.log",
+    threads: 1
+    resources:
+        mem_mb=2000,
+        runtime=20,
     params:
         min_settled=config["metrics"]["min_settled"],
     shell:

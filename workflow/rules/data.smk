@@ -8,6 +8,10 @@ rule obtain_raw:
         ENV
     log:
         "results/logs/obtain_raw/{name}.log",
+    threads: 1
+    resources:
+        mem_mb=1000,
+        runtime=30,
     params:
         source=raw_source_args,
     wildcard_constraints:
@@ -25,6 +29,10 @@ rule grid_surface:
         ENV
     log:
         "results/logs/grid_surface/{surface}.log",
+    threads: 1
+    resources:
+        mem_mb=2000,
+        runtime=15,
     params:
         noise=noise_model_arg,
     shell:

@@ -12,6 +12,10 @@ rule plot_surfaces:
         ENV
     log:
         "results/logs/plot_surfaces.log",
+    threads: 1
+    resources:
+        mem_mb=1500,
+        runtime=10,
     shell:
         "gpal plot surfaces --database {input.database} --out {output.figure} 2> {log}"
 
@@ -30,6 +34,10 @@ rule plot_boxplots:
         ENV
     log:
         "results/logs/plot_boxplots/{surface}.log",
+    threads: 1
+    resources:
+        mem_mb=1500,
+        runtime=10,
     shell:
         "gpal plot boxplots --database {input.database} --surface {wildcards.surface}"
         " --out {output.figure} 2> {log}"
@@ -51,6 +59,10 @@ rule plot_examples:
         ENV
     log:
         "results/logs/plot_examples/{surface}.log",
+    threads: 1
+    resources:
+        mem_mb=1500,
+        runtime=15,
     params:
         strategies=" ".join(active_strategies()),
     shell:

@@ -15,6 +15,10 @@ rule plot_learning_curves:
         ENV
     log:
         "results/logs/plot_learning_curves/{surface}.log",
+    threads: 1
+    resources:
+        mem_mb=1500,
+        runtime=10,
     shell:
         "gpal plot learning-curves --database {input.database} --surface {wildcards.surface}"
         " --out {output.figure} 2> {log}"
@@ -34,6 +38,10 @@ rule write_reproduction:
         ENV
     log:
         "results/logs/write_reproduction.log",
+    threads: 1
+    resources:
+        mem_mb=1500,
+        runtime=10,
     shell:
         "gpal report --database {input.database} --out {output.report} --csv {output.table}"
         " --headline {output.headline} 2> {log}"

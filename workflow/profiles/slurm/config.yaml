@@ -17,6 +17,19 @@
 #                                      (skipped with a warning when both come
 #                                      back empty, as on the local cluster).
 #
+# Environment: the plugin submits with `sbatch --export=ALL`, so every job
+# inherits the submitting shell's environment -- PATH (the virtualenv whose
+# `gpal` the rules call), GPAL_RAW_MIRROR (rule obtain_raw) -- and runs
+# Snakemake's job step with the submitting interpreter.  Activate the
+# environment before `snakemake --profile workflow/profiles/slurm`; on a real
+# cluster the repository, the venv and the mirror must sit on a file system
+# the compute nodes share.
+#
+# Resources: each rule declares threads (-> --cpus-per-task), mem_mb (--mem)
+# and runtime in minutes (-t) in workflow/rules/; the default-resources below
+# only cover rules that declare none.  Change one rule's request with e.g.
+#   --set-resources trial_gpal:runtime=120 trial_gpal:mem_mb=2000
+#
 # Job status: the local .ci/slurm-up cluster has no accounting database, so
 # `sacct` answers "Slurm accounting storage is disabled".  Plugin 2.8 can
 # poll with `squeue --states=all` instead (slurm-status-command: squeue); it
@@ -40,10 +53,17 @@ __definitions__:
   - import os
 
 executor: slurm
-# maximum number of Slurm jobs queued/running at once
+# Slurm jobs queued or running at once (override with --jobs N; on a real
+# cluster, e.g. --jobs 100 for the 192 trials).  Every job asks for 1 CPU and
+# at most 2000 MB (the rules' threads/resources), so each one fits the
+# 2-CPU node of .ci/slurm-up; the jobs beyond the node's 2 CPUs wait in the
+# Slurm queue and start the moment a CPU frees up.  Keeping only 2 jobs in
+# flight would instead leave each CPU idle until Snakemake's next status poll
+# (>= 12 s apart): measured on the tiny config, --jobs 2 took 368 s, 8 took 199 s.
 jobs: 8
-# seconds to wait for output files to appear (shared file system latency)
-latency-wait: 15
+# seconds to wait for a finished job's output files to appear on the submit
+# host (shared file system latency); costs nothing when they are already there
+latency-wait: 30
 printshellcmds: true
 
 default-resources:
@@ -65,7 +85,9 @@ default-resources:
 # --- executor plugin settings (CLI: --slurm-<name>) --------------------------
 slurm-status-command: squeue
 # first status poll after 5 s instead of 40 s (then +10 s per poll without a
-# finished job, capped at 180 s, back to 5 s whenever a job finishes)
+# finished job, capped at 180 s, back to 5 s whenever a job finishes).  The
+# test (tests/test_slurm.py) passes --slurm-init-seconds-before-status-checks 1,
+# the plugin's minimum; MinJobAge must stay >= 3 x this value for squeue.
 slurm-init-seconds-before-status-checks: 5
 # slurm-keep-successful-logs: true
 # slurm-logdir: /some/where
