@@ -76,3 +76,14 @@ def tiny_trace(make_surface: SurfaceFactory) -> tuple[Surface, TrialConfig, pd.D
     surface = make_surface(5)
     config = TrialConfig("tiny", "gpal", "1", seed=3, n0=3, fit=CHEAP_FIT)
     return surface, config, run_trial(surface, config)
+
+
+@pytest.fixture(scope="session")
+def tiny_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """One complete `snakemake -j2` run of the tiny config, shared by every pipeline test
+    module (test_pipeline, test_interruption, test_determinism, ...): never modify it."""
+    from workflow_runs import copy_workflow, snakemake
+
+    workdir = copy_workflow(tmp_path_factory.mktemp("tiny_j2"))
+    snakemake(workdir, "-j2")
+    return workdir

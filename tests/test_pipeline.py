@@ -40,14 +40,6 @@ def job_counts(dry_run_stdout: str) -> dict[str, int]:
     return counts
 
 
-@pytest.fixture(scope="session")
-def tiny_run(tmp_path_factory) -> Path:
-    """One complete `snakemake -j2` run of the tiny config, shared by the tests below."""
-    workdir = copy_workflow(tmp_path_factory.mktemp("tiny_j2"))
-    snakemake(workdir, "-j2")
-    return workdir
-
-
 def test_default_config_lists_the_paper_grid(tmp_path):
     workdir = copy_workflow(tmp_path)
     counts = job_counts(snakemake(workdir, "-n", configfile=None).stdout)

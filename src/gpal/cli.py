@@ -59,7 +59,13 @@ def _load_surface(args: argparse.Namespace):  # -> Surface
     from gpal.storage import read_surface
     from gpal.surfaces import CATALOG, build_surface, find_raw_files
 
+    noise_variance = getattr(args, "noise_variance", None)
     if args.surface_file:
+        if noise_variance is not None:
+            _fail(
+                "--noise-variance cannot change a --surface-file: "
+                "rebuild the file with `gpal grid-surface --noise-variance V`"
+            )
         surface = read_surface(Path(args.surface_file))
         if surface.name != args.surface:
             _fail(f"{args.surface_file} holds surface {surface.name!r}, not {args.surface!r}")
@@ -69,6 +75,11 @@ def _load_surface(args: argparse.Namespace):  # -> Surface
     spec = CATALOG[args.surface]
     if getattr(args, "noise_model", None):
         spec = replace(spec, noise_model=args.noise_model)
+    if noise_variance is not None:
+        if spec.noise_model == "none":
+            noisy = [name for name, s in CATALOG.items() if s.noise_model != "none"]
+            _fail(f"--noise-variance applies to the noisy surfaces ({', '.join(noisy)}) only")
+        spec = replace(spec, noise_variance=noise_variance)  # SurfaceSpec validates it
     raw_files = None
     if spec.kind == "lunar":
         raw_dir = args.raw_dir or os.environ.get("GPAL_RAW_MIRROR")
@@ -144,6 +155,7 @@ def cmd_grid_surface(args: argparse.Namespace) -> None:
 def cmd_obtain_raw(args: argparse.Namespace) -> None:
     from gpal.raw import obtain
 
+    _check_writable(Path(args.out))
     mirror = args.mirror or os.environ.get("GPAL_RAW_MIRROR") or None
     origin = obtain(
         args.name, args.sha256, Path(args.out), Path(mirror) if mirror else None, args.url
@@ -154,6 +166,9 @@ def cmd_obtain_raw(args: argparse.Namespace) -> None:
 def cmd_build_db(args: argparse.Namespace) -> None:
     from gpal.database import build_database, export_summary
 
+    _check_writable(Path(args.out))
+    if args.tables:
+        _check_writable(Path(args.tables) / "summary.csv")
     build_database(args.traces, args.surfaces, Path(args.out), args.min_settled)
     print(f"database: {len(args.traces)} trials -> {args.out}", file=sys.stderr)
     if args.tables:
@@ -166,6 +181,8 @@ def cmd_plot(args: argparse.Namespace) -> None:
 
     from gpal import plotting
 
+    for out in args.out:
+        _check_writable(Path(out))
     with duckdb.connect(args.database, read_only=True) as con:
         if args.kind == "surfaces":
             plotting.plot_surfaces(con, Path(args.out[0]))
@@ -192,14 +209,93 @@ def cmd_report(args: argparse.Namespace) -> None:
     print(f"report: {args.out}, {args.csv}, {args.headline}", file=sys.stderr)
 
 
+def cmd_check_traces(args: argparse.Namespace) -> None:
+    """Fail, naming file and column, if a trace holds a NaN or infinite number, or a model
+    column is null once the first model exists; write the ``--out`` flag when all pass.
+
+    Nulls are expected before the first model (rows before n0 samples), in
+    ``distance_3d_cum`` on flat benchmarks and in ``rmse_unvisited`` once every cell is
+    visited; NaN never is (the trace writer stores a missing float as null).
+    """
+    import numpy as np
+    import pyarrow as pa
+    import pyarrow.compute as pc
+    import pyarrow.parquet as pq
+
+    from gpal.storage import TRACE_SCHEMA, validate_trace
+
+    if args.out:
+        _check_writable(Path(args.out))
+    may_be_null = {"distance_3d_cum", "rmse_unvisited"}
+    fix = "delete it and rerun its trial (snakemake -j2)"
+    problems: list[str] = []
+    for path in map(Path, args.traces):
+        try:
+            validate_trace(path)  # exists and has the trace schema
+        except ValueError as err:
+            problems.append(str(err))
+            continue
+        table = pq.read_table(path)
+        steps = table.column("step").to_numpy()
+        fitted = np.flatnonzero(table.column("rmse_true").is_valid().to_numpy(zero_copy_only=False))
+        first = int(fitted[0]) if fitted.size else len(steps)
+        found: list[str] = []  # one phrase per bad column, reported on one line per file
+        for field in TRACE_SCHEMA:
+            column = table.column(field.name)
+            if pa.types.is_floating(field.type):
+                bad = pc.fill_null(pc.invert(pc.is_finite(column)), False)
+                hits = np.flatnonzero(bad.to_numpy(zero_copy_only=False))
+                if hits.size:
+                    found.append(
+                        f"column {field.name} has {hits.size} NaN or infinite value(s), "
+                        f"first at step {steps[hits[0]]}"
+                    )
+                    continue
+            if field.nullable and field.name not in may_be_null:
+                null = column.is_null().to_numpy(zero_copy_only=False)[first:]
+                if null.any():
+                    found.append(
+                        f"column {field.name} is null after the first model "
+                        f"(step {steps[first + int(np.argmax(null))]}; a NaN result?)"
+                    )
+        if not fitted.size:
+            found.insert(0, "no model was fitted (rmse_true is null in every row)")
+        if found:
+            more = f" (and {len(found) - 1} more column(s))" if len(found) > 1 else ""
+            problems.append(f"trace {path}: {found[0]}{more}: {fix}")
+    for problem in problems[:-1]:
+        print(f"gpal: error: {problem}", file=sys.stderr)
+    if problems:
+        _fail(problems[-1])
+    if args.out:
+        out = Path(args.out)
+        out.parent.mkdir(parents=True, exist_ok=True)
+        out.write_text(
+            f"{len(args.traces)} traces: no NaN or infinite value, no null model value\n"
+        )
+    print(f"check-traces: {len(args.traces)} traces ok", file=sys.stderr)
+
+
 def _check_writable(path: Path) -> None:
-    """Refuse early (before any work) if the output folder cannot be created or written."""
+    """Refuse early (before any work) if the output folder cannot be created or written.
+
+    Creates nothing that stays: the nearest existing ancestor folder must be a folder and
+    must accept a file (a throw-away temporary file is made and removed), which also
+    catches read-only file systems and /proc, where permission bits do not stop root.
+    """
+    import tempfile
+
     parent = path.parent if str(path.parent) else Path(".")
     probe = parent
-    while not probe.exists():
+    while not probe.exists() and probe != probe.parent:
         probe = probe.parent
-    if not os.access(probe, os.W_OK | os.X_OK):
-        _fail(f"output folder {parent} is not writable: choose another --out")
+    if not probe.is_dir():
+        _fail(f"output folder {parent} cannot be created: {probe} is a file: choose another --out")
+    try:
+        with tempfile.TemporaryFile(dir=probe):
+            pass
+    except OSError as err:
+        _fail(f"output folder {parent} is not writable ({err.strerror}): choose another --out")
 
 
 def _add_surface_args(parser: argparse.ArgumentParser) -> None:
@@ -212,6 +308,11 @@ def _add_surface_args(parser: argparse.ArgumentParser) -> None:
         "--noise-model",
         choices=[m for m in NOISE_MODELS if m != "none"],
         help="override the noisy benchmark's noise model (default gaussian)",
+    )
+    parser.add_argument(
+        "--noise-variance",
+        type=float,
+        help="override the noisy benchmark's noise variance (default 0.02; >= 0)",
     )
 
 
@@ -276,6 +377,11 @@ def build_parser() -> argparse.ArgumentParser:
         "--update-readme", metavar="README", help="only rewrite README's headline block"
     )
     report.set_defaults(func=cmd_report)
+
+    check = sub.add_parser("check-traces", help="fail if a trace holds NaN/infinite values")
+    check.add_argument("traces", nargs="+", metavar="FILE", help="trace Parquet files")
+    check.add_argument("--out", help="flag file to write when every trace passes")
+    check.set_defaults(func=cmd_check_traces)
     return parser
 
 

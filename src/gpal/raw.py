@@ -62,7 +62,6 @@ def obtain(
     has it or its SHA-256 differs from ``sha256``.
     """
     dest = Path(dest)
-    dest.parent.mkdir(parents=True, exist_ok=True)
     source = find_in_mirror(mirror, name) if mirror and Path(mirror).is_dir() else None
     if source is None and not url:
         where = f"mirror {mirror}" if mirror else "no mirror configured"
@@ -70,6 +69,7 @@ def obtain(
             f"raw file {name} not found ({where}) and it has no upstream URL: set raw_mirror "
             "(config or GPAL_RAW_MIRROR) to a folder holding it"
         )
+    dest.parent.mkdir(parents=True, exist_ok=True)  # only once there is something to write
     fd, tmp_name = tempfile.mkstemp(prefix=f".{name}.", suffix=".part", dir=dest.parent)
     os.close(fd)
     tmp = Path(tmp_name)

@@ -66,6 +66,8 @@ class TrialConfig:
                 raise TrialConfigError(f"{name} {value!r} is not {what}: fix the trial settings")
         if self.seed < 0:
             raise TrialConfigError(f"seed {self.seed} is negative: use an integer >= 0")
+        if self.base_seed < 0:
+            raise TrialConfigError(f"base_seed {self.base_seed} is negative: use an integer >= 0")
         if not 0 < self.budget_fraction <= 1:
             raise TrialConfigError(
                 f"budget_fraction {self.budget_fraction} is outside (0, 1]: use e.g. 0.5"

@@ -50,6 +50,11 @@ class SurfaceSpec:
                 f"surface {self.name!r}: unknown noise model {self.noise_model!r}; "
                 f"use one of {', '.join(NOISE_MODELS)}"
             )
+        if not np.isfinite(self.noise_variance):
+            raise SurfaceError(
+                f"surface {self.name!r}: noise variance {self.noise_variance} is not a finite "
+                "number; use a variance >= 0 (0.02 in the paper)"
+            )
         if self.noise_variance < 0:
             raise SurfaceError(
                 f"surface {self.name!r}: noise variance {self.noise_variance} is negative; "

@@ -5,9 +5,47 @@ import os
 import shlex
 from pathlib import Path
 
+from snakemake.exceptions import WorkflowError
 from snakemake.utils import validate
 
-validate(config, workflow.source_path("../schemas/config.schema.yaml"))
+
+def config_error(error):
+    """One line naming the offending key (or value) and the fix, for a jsonschema error."""
+    where = ".".join(str(part) for part in error.absolute_path)
+    if error.validator == "additionalProperties" and error.validator_value is False:
+        allowed = sorted(error.schema.get("properties", {}))
+        unknown = ", ".join(repr(key) for key in sorted(set(error.instance) - set(allowed)))
+        under = f"under {where}" if where else "at the top level"
+        return f"config: unknown key {unknown} {under}: allowed are {', '.join(allowed)}"
+    message = " ".join(error.message.split())
+    return f"config: {where or 'top level'}: {message}: fix it (see {SCHEMA_FILE})"
+
+
+def validate_config(config, schema_file):
+    """Snakemake's schema validation; a failure is one line (no schema dump), then exit 1.
+
+    An unknown key is reported before what it causes (e.g. 'seedz' makes 'seeds' missing).
+    """
+    try:
+        validate(config, workflow.source_path(schema_file))
+    except WorkflowError:
+        import jsonschema
+        import yaml
+
+        with open(workflow.source_path(schema_file)) as handle:
+            schema = yaml.safe_load(handle)
+        errors = sorted(
+            jsonschema.Draft202012Validator(schema).iter_errors(config),
+            key=lambda e: (e.validator != "additionalProperties", list(map(str, e.path))),
+        )
+        if not errors:
+            raise
+        more = f" (and {len(errors) - 1} more)" if len(errors) > 1 else ""
+        raise SystemExit(config_error(errors[0]) + more) from None
+
+
+SCHEMA_FILE = "workflow/schemas/config.schema.yaml"
+validate_config(config, "../schemas/config.schema.yaml")
 
 TRACE = "results/traces/surface={surface}/strategy={strategy}/horizon={horizon}/seed={seed}.parquet"
 SURFACE_FILE = "data/surfaces/{surface}.parquet"
@@ -57,7 +95,14 @@ def strategy_trials(strategy):
 
 
 def all_traces():
-    """Every trace the config asks for, strategy by strategy."""
+    """Every trace the config asks for, strategy by strategy (each needs its trial rule)."""
+    for strategy in active_strategies():
+        if not rules.has(f"trial_{strategy}"):
+            raise SystemExit(
+                f"config: strategy {strategy!r} has no trial rule: add "
+                f"workflow/rules/strategies/{strategy}.smk (README 'Adding a strategy') "
+                "or remove it from strategies"
+            )
     return [path for strategy in active_strategies() for path in strategy_trials(strategy)]
 
 

@@ -1,0 +1,312 @@
+"""Numerical robustness and the guards in front of the database (issue "Robustness").
+
+- A Cholesky that fails is retried with growing jitter; the jitter is recorded per model
+  and the posterior stays finite.
+- `gpal check-traces` fails loudly, naming file and column, on NaN / infinite values or a
+  model column lost after the first model; rule `check_traces` gates `build_database`.
+- `gpal build-db` refuses a missing or malformed trace, naming it, and never leaves a
+  half-written database or temporary file: an existing database stays as it was.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import shutil
+import subprocess
+import sys
+import sysconfig
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pyarrow as pa
+import pyarrow.parquet as pq
+import pytest
+import torch
+from workflow_runs import snakemake, trace_digest
+
+import gpal.database
+import gpal.gp
+from gpal.database import build_database
+from gpal.gp import DTYPE, MIN_NOISE, GridPosterior, new_model
+from gpal.grid import Grid
+from gpal.simulate import TrialConfig, run_trial
+from gpal.storage import write_surface, write_trace
+from gpal.surfaces import Surface
+
+# --- jitter -------------------------------------------------------------------------------
+
+
+def test_singular_kernel_matrix_is_rescued_by_jitter() -> None:
+    """Lengthscale 100 on a 6 x 6 grid in [-1, 1]^2 makes K numerically rank one; with an
+    outputscale of 1e13 a noise near its floor (1.5e-4) is below float64 resolution, so
+    the plain Cholesky fails."""
+    grid = Grid(np.linspace(-1, 1, 6), np.linspace(-1, 1, 6))
+    x = torch.as_tensor(grid.coords, dtype=DTYPE)
+    cells = list(range(0, 36, 2))
+    y = np.asarray(grid.coords[cells, 0] + 2.0)
+    model = new_model(x[cells], torch.as_tensor(y, dtype=DTYPE))
+    model.covar_module.outputscale = 1e13
+    model.likelihood.noise = 1.5 * MIN_NOISE
+    model.covar_module.base_kernel.lengthscale = torch.tensor([[100.0, 100.0]], dtype=DTYPE)
+    k_xx = model.covar_module(x[cells]).to_dense().detach()
+    noise = float(model.likelihood.noise.detach())
+    plain = torch.linalg.cholesky_ex(k_xx + noise * torch.eye(len(cells), dtype=DTYPE))
+    assert int(plain.info) != 0  # the premise: without jitter it fails
+
+    posterior = GridPosterior(model, x, capacity=len(cells))
+    posterior.reset(cells, y)
+    assert posterior.jitter > 0
+    assert np.isfinite(posterior.mean).all() and np.isfinite(posterior.variance).all()
+    assert np.isfinite(posterior.loo_residuals()).all()
+    assert np.isfinite(posterior.neg_log_marginal_likelihood())
+    assert np.abs(posterior.mean[cells] - y).max() < 1e-3  # still fits the data it saw
+
+
+class _FlakyLinalg:
+    """``torch.linalg`` whose ``cholesky_ex`` reports failure on the first attempt of every
+    GridPosterior factorisation (the hyperparameter fit's own factorisations are left be)."""
+
+    def __init__(self) -> None:
+        self.failures = 0
+        self._failed_last = False
+
+    def cholesky_ex(self, matrix: torch.Tensor, *args: object, **kwargs: object):
+        chol, info = torch.linalg.cholesky_ex(matrix, *args, **kwargs)
+        if not isinstance(sys._getframe(1).f_locals.get("self"), GridPosterior):
+            return chol, info
+        fail = not self._failed_last  # fail, succeed, fail, ...: each reset's first try fails
+        self._failed_last = fail
+        if fail:
+            self.failures += 1
+            return chol, torch.ones_like(info)
+        return chol, info
+
+    def __getattr__(self, name: str) -> object:
+        return getattr(torch.linalg, name)
+
+
+class _TorchWithFlakyCholesky:
+    """``torch`` as gpal.gp sees it, but with :class:`_FlakyLinalg` (GPyTorch unaffected)."""
+
+    def __init__(self) -> None:
+        self.linalg = _FlakyLinalg()
+
+    def __getattr__(self, name: str) -> object:
+        return getattr(torch, name)
+
+
+def test_trace_records_jitter_of_a_failed_cholesky(
+    monkeypatch: pytest.MonkeyPatch, tiny_trace: tuple[Surface, TrialConfig, pd.DataFrame]
+) -> None:
+    surface, config, plain = tiny_trace
+    flaky = _TorchWithFlakyCholesky()
+    monkeypatch.setattr(gpal.gp, "torch", flaky)
+    trace = run_trial(surface, config)
+    models = trace[trace["rmse_true"].notna()]
+    assert flaky.linalg.failures == len(models) > 0  # paper mode: one reset per model
+    assert (models["jitter"] > 0).all()
+    assert (plain.loc[plain["rmse_true"].notna(), "jitter"] == 0).all()
+    numeric = models.select_dtypes("number").drop(columns=["fit_seconds", "step_seconds"])
+    assert np.isfinite(
+        numeric.drop(columns=["distance_3d_cum"], errors="ignore").to_numpy(float)
+    ).all()
+    # the jitter (1e-10 x the mean diagonal) barely moves the posterior
+    np.testing.assert_allclose(models["rmse_true"], plain["rmse_true"].dropna(), rtol=1e-4)
+    assert list(trace["cell"]) == list(plain["cell"])
+
+
+# --- gpal check-traces --------------------------------------------------------------------
+
+
+def _gpal(*args: str, cwd: Path) -> subprocess.CompletedProcess[str]:
+    script = shutil.which("gpal", path=sysconfig.get_path("scripts"))
+    command = [script] if script else [sys.executable, "-m", "gpal.cli"]
+    return subprocess.run([*command, *args], cwd=cwd, capture_output=True, text=True, timeout=120)
+
+
+@pytest.fixture
+def good_trace(tmp_path: Path, tiny_trace: tuple[Surface, TrialConfig, pd.DataFrame]) -> Path:
+    """The tiny trial's trace as a file (models from its 3rd sample on)."""
+    surface, config, trace = tiny_trace
+    path = tmp_path / "traces" / "good.parquet"
+    write_trace(trace, path, config.as_dict(), trace.attrs.get("final_posterior"))
+    write_surface(surface, tmp_path / "surfaces" / "tiny.parquet")
+    return path
+
+
+def _doctor(source: Path, dest: Path, column: str, edit: Callable[[list], None]) -> Path:
+    """A copy of ``source`` with ``edit`` applied to one column's values (None = null)."""
+    table = pq.read_table(source)
+    values = table.column(column).to_pylist()  # nulls stay None
+    edit(values)
+    index = table.schema.get_field_index(column)
+    field = table.schema.field(index)
+    array = pa.array(values, type=field.type, from_pandas=False)  # NaN stays NaN
+    pq.write_table(table.set_column(index, field, array), dest)
+    return dest
+
+
+def test_check_traces_passes_a_good_trace_and_writes_the_flag(good_trace: Path) -> None:
+    table = pq.read_table(good_trace)
+    assert table.column("rmse_true").null_count == 2  # nulls before the first model: fine
+    flag = good_trace.parent.parent / "checks" / "traces_ok.txt"
+    result = _gpal("check-traces", str(good_trace), "--out", str(flag), cwd=good_trace.parent)
+    assert result.returncode == 0, result.stderr
+    assert result.stderr.strip() == "check-traces: 1 traces ok"
+    assert flag.read_text().startswith("1 traces: no NaN or infinite value")
+
+
+def _set(row: int, value: object) -> Callable[[list], None]:
+    def edit(values: list) -> None:
+        values[row] = value
+
+    return edit
+
+
+DOCTORED = {
+    "inf RMSE": ("rmse_true", _set(5, float("inf")), "column rmse_true has 1 NaN or infinite"),
+    "NaN variance": ("var_mean", _set(-1, float("nan")), "column var_mean has 1 NaN or infinite"),
+    "-inf distance": ("distance_cum", _set(0, float("-inf")), "column distance_cum has 1 NaN"),
+    "lost LOO RMSE": ("loo_rmse", _set(4, None), "column loo_rmse is null after the first model"),
+    "lost argmin": ("pred_argmin_cell", _set(6, None), "pred_argmin_cell is null after"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(DOCTORED))
+def test_check_traces_names_file_and_column_of_a_doctored_trace(
+    good_trace: Path, case: str
+) -> None:
+    column, edit, needle = DOCTORED[case]
+    bad = _doctor(good_trace, good_trace.with_name("bad.parquet"), column, edit)
+    flag = good_trace.parent / "ok.txt"
+    result = _gpal("check-traces", str(good_trace), str(bad), "--out", str(flag), cwd=bad.parent)
+    assert result.returncode == 2
+    lines = result.stderr.splitlines()
+    assert len(lines) == 1, result.stderr
+    assert str(bad) in lines[0] and needle in lines[0] and "rerun its trial" in lines[0]
+    assert not flag.exists()
+
+
+def test_check_traces_reports_every_bad_file(good_trace: Path) -> None:
+    one = _doctor(good_trace, good_trace.with_name("one.parquet"), "nll", _set(3, np.inf))
+    two = _doctor(good_trace, good_trace.with_name("two.parquet"), "noise", _set(9, np.nan))
+    result = _gpal("check-traces", str(one), str(good_trace), str(two), cwd=good_trace.parent)
+    assert result.returncode == 2
+    lines = result.stderr.splitlines()
+    assert len(lines) == 2
+    assert str(one) in lines[0] and "column nll" in lines[0]
+    assert str(two) in lines[1] and "column noise" in lines[1]
+
+
+# --- gpal build-db ------------------------------------------------------------------------
+
+
+def _sha256(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+@pytest.fixture
+def database(good_trace: Path) -> Path:
+    """A database built from the good trace: what a failing rebuild must leave alone."""
+    root = good_trace.parent.parent
+    out = root / "results" / "gpal.duckdb"
+    surfaces = str(root / "surfaces" / "tiny.parquet")
+    result = _gpal(
+        "build-db", "--traces", str(good_trace), "--surfaces", surfaces, "--out", str(out), cwd=root
+    )
+    assert result.returncode == 0, result.stderr
+    return out
+
+
+def _missing(path: Path) -> Path:
+    return path.with_name("missing.parquet")
+
+
+def _wrong_schema(path: Path) -> Path:
+    table = pq.read_table(path)
+    bad = path.with_name("renamed.parquet")
+    pq.write_table(
+        table.rename_columns(["nll2" if n == "nll" else n for n in table.column_names]), bad
+    )
+    return bad
+
+
+def _not_parquet(path: Path) -> Path:
+    bad = path.with_name("garbage.parquet")
+    bad.write_bytes(b"PAR1 but not really")
+    return bad
+
+
+BAD_TRACES = {
+    "missing": (_missing, "expected trace", "is missing", "rerun the trial"),
+    "wrong schema": (_wrong_schema, "does not match the trace schema", "missing ['nll']", "rerun"),
+    "not Parquet": (_not_parquet, "is unreadable", "delete it and rerun"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD_TRACES))
+def test_build_db_refuses_a_bad_trace_and_keeps_the_database(
+    good_trace: Path, database: Path, case: str
+) -> None:
+    make, *needles = BAD_TRACES[case]
+    bad = make(good_trace)
+    before = _sha256(database)
+    root = good_trace.parent.parent
+    result = _gpal(
+        "build-db", "--traces", str(good_trace), str(bad),
+        "--surfaces", str(root / "surfaces" / "tiny.parquet"), "--out", str(database),
+        cwd=root,
+    )  # fmt: skip
+    assert result.returncode == 2
+    lines = result.stderr.splitlines()
+    assert len(lines) == 1, result.stderr
+    assert str(bad) in lines[0]
+    for needle in needles:
+        assert needle in lines[0], (needle, lines[0])
+    assert _sha256(database) == before
+    assert sorted(p.name for p in database.parent.iterdir()) == ["gpal.duckdb"]
+
+
+def test_failure_while_writing_leaves_no_half_written_database(
+    good_trace: Path, database: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The build fails after the temporary database exists (bad SQL): the old one stays."""
+    before = _sha256(database)
+    monkeypatch.setattr(gpal.database, "sql", lambda name: "SELECT * FROM no_such_table")
+    root = good_trace.parent.parent
+    with pytest.raises(Exception, match="no_such_table"):
+        build_database([good_trace], [root / "surfaces" / "tiny.parquet"], database)
+    assert _sha256(database) == before
+    assert sorted(p.name for p in database.parent.iterdir()) == ["gpal.duckdb"]
+
+
+# --- the pipeline gate -------------------------------------------------------------------
+
+
+@pytest.mark.pipeline
+def test_pipeline_checks_traces_before_building_the_database(tiny_run: Path) -> None:
+    flag = tiny_run / "results" / "checks" / "traces_ok.txt"
+    assert flag.read_text().startswith(f"{len(trace_digest(tiny_run))} traces: no NaN")
+    out = snakemake(tiny_run, "-n", "--forcerun", "check_traces").stdout
+    assert "build_database" in out  # the database depends on the check
+
+
+@pytest.mark.pipeline
+def test_pipeline_refuses_a_doctored_trace(tiny_run: Path, tmp_path: Path) -> None:
+    """A trace gone bad after the run: check_traces fails, naming it, and the existing
+    database is neither rebuilt nor touched."""
+    workdir = tmp_path / "doctored"
+    shutil.copytree(tiny_run, workdir, symlinks=True)
+    trace = sorted((workdir / "results" / "traces").rglob("*.parquet"))[-1]
+    _doctor(trace, trace, "rmse_true", _set(-1, float("inf")))
+    database = workdir / "results" / "gpal.duckdb"
+    before = _sha256(database)
+    result = snakemake(workdir, "-j1", check=False)
+    assert result.returncode != 0
+    log = (workdir / "results" / "logs" / "check_traces.log").read_text()
+    relative = str(trace.relative_to(workdir))
+    assert f"trace {relative}: column rmse_true has 1 NaN or infinite" in log
+    assert _sha256(database) == before
+    assert not (workdir / "results" / "checks" / "traces_ok.txt").exists()
