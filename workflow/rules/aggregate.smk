@@ -1,8 +1,26 @@
 """The results database and its exported tables, from the declared traces only."""
 
 
+rule check_traces:
+    input:
+        traces=all_traces(),
+    output:
+        flag="results/checks/traces_ok.txt",
+    conda:
+        ENV
+    log:
+        "results/logs/check_traces.log",
+    threads: 1
+    resources:
+        mem_mb=1000,
+        runtime=10,
+    shell:
+        "gpal check-traces {input.traces} --out {output.flag} 2> {log}"
+
+
 rule build_database:
     input:
+        checked=rules.check_traces.output.flag,  # never build tables from bad traces
         traces=all_traces(),
         surfaces=surface_files(),
     output:
