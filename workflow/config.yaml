@@ -38,3 +38,11 @@ strategies:
 
 metrics:
   min_settled: 10
+
+# Validation of the fast fit mode against paper mode (target `fast_vs_paper`):
+# the same gpal trials in both modes; fast becomes the default only if its medians lie
+# inside paper mode's interquartile ranges.
+validation:
+  surfaces: [parabola, parabola_noisy, lunar_3km, lunar_6km]
+  horizons: ["1", "3", "global"]
+  seeds: 6

@@ -154,3 +154,34 @@ wildcard_constraints:
     surface="[a-z0-9_]+",
     horizon="[0-9]+|global",
     seed="[0-9]+",
+
+
+VALIDATION_TRACE = (
+    "results/validation/fit={fit}/surface={surface}/strategy=gpal/horizon={horizon}/"
+    "seed={seed}.parquet"
+)
+
+
+def validation_traces():
+    """Every validation trace: both fit modes x surfaces x horizons x seeds."""
+    spec = config["validation"]
+    return expand(
+        VALIDATION_TRACE,
+        fit=["paper", "fast"],
+        surface=spec["surfaces"],
+        horizon=spec["horizons"],
+        seed=range(spec["seeds"]),
+    )
+
+
+def fit_mode_of(wildcards):
+    """The fit mode of a validation trial, from its path."""
+    return wildcards.fit
+
+
+GRID_SECONDS = "results/benchmarks/grid_seconds.txt"
+
+
+def grid_seconds_arg(wildcards):
+    """`--grid-seconds FILE` if the full-grid wall time was measured (README 'Speed')."""
+    return f"--grid-seconds {GRID_SECONDS}" if os.path.exists(GRID_SECONDS) else ""

@@ -50,6 +50,18 @@ properties:
           items: {type: string, pattern: "^([1-9][0-9]*|global)$"}
         seeds: {type: integer, minimum: 0, description: "0 switches the strategy off"}
         fit: {$ref: "#/$defs/fit"}
+  validation:
+    type: object
+    additionalProperties: false
+    required: [surfaces, horizons, seeds]
+    properties:
+      surfaces:
+        type: array
+        items: {enum: [parabola, parabola_noisy, townsend, townsend_noisy, lunar_3km, lunar_6km]}
+      horizons:
+        type: array
+        items: {type: string, pattern: "^([1-9][0-9]*|global)$"}
+      seeds: {type: integer, minimum: 1}
   metrics:
     type: object
     additionalProperties: false

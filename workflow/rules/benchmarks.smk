@@ -1,0 +1,75 @@
+"""Benchmarks: fast fit mode validated against paper mode, and the speed figures.
+
+Targets: `snakemake -j2 fast_vs_paper` and `snakemake -j2 speed` (not part of `all`).
+"""
+
+use rule trial_template as trial_gpal_validation with:
+    output:
+        trace=VALIDATION_TRACE,
+    log:
+        "results/logs/trial_gpal_validation/{fit}_{surface}_h{horizon}_s{seed}.log",
+    params:
+        strategy="gpal",
+        settings=trial_settings("gpal"),
+        fit=fit_mode_of,
+        plugin="",
+    wildcard_constraints:
+        fit="paper|fast",
+
+
+rule compare_fit_modes:
+    input:
+        traces=validation_traces(),
+        surfaces=expand(SURFACE_FILE, surface=config["validation"]["surfaces"]),
+    output:
+        table=report(
+            "results/benchmarks/fast_vs_paper.md",
+            category="Benchmarks",
+            caption="../report/fast_vs_paper.rst",
+        ),
+        csv="results/benchmarks/fast_vs_paper.csv",
+    conda:
+        ENV
+    log:
+        "results/logs/compare_fit_modes.log",
+    params:
+        min_settled=config["metrics"]["min_settled"],
+    threads: 1
+    resources:
+        mem_mb=2000,
+        runtime=30,
+    shell:
+        "python -m gpal.benchmarks.validate --traces {input.traces} --surfaces {input.surfaces}"
+        " --min-settled {params.min_settled} --out-dir results/benchmarks 2> {log}"
+
+
+rule fast_vs_paper:
+    default_target: False
+    input:
+        rules.compare_fit_modes.output,
+
+
+rule benchmark_speed:
+    output:
+        table=report(
+            "results/benchmarks/speed.md", category="Benchmarks", caption="../report/speed.rst"
+        ),
+        json="results/benchmarks/speed.json",
+    conda:
+        ENV
+    log:
+        "results/logs/benchmark_speed.log",
+    params:
+        grid=grid_seconds_arg,
+    threads: 1
+    resources:
+        mem_mb=2000,
+        runtime=60,
+    shell:
+        "python -m gpal.benchmarks.speed --out-dir results/benchmarks {params.grid} 2> {log}"
+
+
+rule speed:
+    default_target: False
+    input:
+        rules.benchmark_speed.output,
