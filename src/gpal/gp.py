@@ -51,8 +51,11 @@ ADAM_EPS = 1e-8
 RAW_NAMES = ("constant", "raw_outputscale", "raw_lengthscale1", "raw_lengthscale2", "raw_noise")
 
 
-class GPFitError(RuntimeError):
-    """The covariance matrix stayed singular even with the largest jitter."""
+class GPFitError(ValueError):
+    """The covariance matrix stayed singular even with the largest jitter.
+
+    A ValueError like every gpal input error: the data (duplicate inputs, a degenerate
+    lengthscale) cannot be modelled, so the CLI reports it as one line."""
 
 
 class ExactGPModel(gpytorch.models.ExactGP):
