@@ -144,7 +144,9 @@ def test_fast_mode_warm_start_depends_on_history() -> None:
 
 
 def test_fast_mode_between_refits_is_an_exact_update() -> None:
-    settings = FitSettings(mode="fast", iterations=20, warm_iterations=5, refit_growth=0.5)
+    settings = FitSettings(
+        mode="fast", iterations=20, warm_iterations=5, refit_growth=0.5, dense_until=0
+    )
     learner = Learner(GRID.coords, len(CELLS), settings)
     refits = [learner.update(CELLS[:n], Y[:n]).refit for n in range(6, 10)]
     assert refits == [True, False, False, True]  # refit again once n >= 6 * 1.5

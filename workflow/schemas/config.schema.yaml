@@ -76,5 +76,8 @@ $defs:
       mode: {enum: [paper, fast]}
       iterations: {type: integer, minimum: 1}
       lr: {type: number, exclusiveMinimum: 0}
-      warm_iterations: {type: integer, minimum: 1}
+      warm_iterations: {type: integer, minimum: 0, description: "0 = cold refits (validated)"}
       refit_growth: {type: number, minimum: 0}
+      dense_until: {type: integer, minimum: 0}
+      cost_knee: {type: integer, minimum: 1}
+      final_refit_max: {type: integer, minimum: 0}
