@@ -18,7 +18,6 @@ import shutil
 import subprocess
 import sys
 import sysconfig
-import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -26,8 +25,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 import rasterio
-from rasterio.errors import NotGeoreferencedWarning
 from rasterio.transform import Affine
+from rasters import write_geotiff
 from workflow_runs import copy_workflow, shared_mirror, snakemake
 
 from gpal.surfaces import DEM_FILE, LAMP_FILE
@@ -67,28 +66,6 @@ def _shared_band(path: Path) -> tuple[np.ndarray, Affine, object]:
         return ds.read(1), ds.transform, ds.crs
 
 
-def _write_tif(
-    path: Path, data: np.ndarray, transform: Affine | None = None, crs: object = None
-) -> None:
-    """A float32 GeoTIFF with nodata -9999; no transform / CRS when left None."""
-    profile = {
-        "driver": "GTiff",
-        "height": data.shape[0],
-        "width": data.shape[1],
-        "count": 1,
-        "dtype": "float32",
-        "nodata": -9999.0,
-    }
-    if transform is not None:
-        profile["transform"] = transform
-    if crs is not None:
-        profile["crs"] = crs
-    with warnings.catch_warnings():  # a bare raster is the point of some cases
-        warnings.simplefilter("ignore", NotGeoreferencedWarning)
-        with rasterio.open(path, "w", **profile) as ds:
-            ds.write(data.astype(np.float32), 1)
-
-
 def _raw_dir(
     root: Path, lamp: Writer | bool | None = None, dem: Writer | bool | None = None
 ) -> Path:
@@ -126,23 +103,23 @@ def _garbage(path: Path) -> None:
 
 def _lamp_bare(path: Path) -> None:
     """The LAMP values without any georeferencing (no transform, no CRS)."""
-    _write_tif(path, _shared_band(SHARED_LAMP)[0])
+    write_geotiff(path, _shared_band(SHARED_LAMP)[0])
 
 
 def _dem_bare(path: Path) -> None:
-    _write_tif(path, _shared_band(SHARED_DEM)[0])
+    write_geotiff(path, _shared_band(SHARED_DEM)[0])
 
 
 def _dem_far(path: Path) -> None:
     """The DEM moved 100 km east: same CRS, no overlap with the LAMP raster."""
     data, transform, crs = _shared_band(SHARED_DEM)
-    _write_tif(path, data, Affine.translation(100_000, 0) @ transform, crs)
+    write_geotiff(path, data, Affine.translation(100_000, 0) @ transform, crs)
 
 
 def _lamp_small(path: Path) -> None:
     """A 21 x 21-cell (5.25 km) window of the LAMP raster: too small for a 6 km crop."""
     data, transform, _ = _shared_band(SHARED_LAMP)
-    _write_tif(path, data[95:116, 95:116], transform @ Affine.translation(95, 95))
+    write_geotiff(path, data[95:116, 95:116], transform @ Affine.translation(95, 95))
 
 
 def _lamp_holes(path: Path) -> None:
@@ -152,7 +129,7 @@ def _lamp_holes(path: Path) -> None:
     data = data.copy()
     for row, col in ((106, 104), (106, 106), (105, 105), (107, 105)):
         data[row, col] = -9999.0
-    _write_tif(path, data, transform)
+    write_geotiff(path, data, transform)
 
 
 # --- other inputs ---------------------------------------------------------------------

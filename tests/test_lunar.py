@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 import rasterio
 from rasterio.transform import Affine
+from rasters import write_geotiff
 
 from gpal.lunar import RasterCrop, RasterError, crop_lunar
 
@@ -28,31 +29,6 @@ shared = pytest.mark.skipif(
     not (LAMP.is_file() and DEM.is_file()),
     reason=f"shared rasters not found under {RAW_MIRROR} (set GPAL_RAW_MIRROR)",
 )
-
-
-def _write(
-    path: Path,
-    data: np.ndarray,
-    transform: Affine | None = None,
-    crs: str | None = None,
-    nodata: float | None = -9999.0,
-) -> Path:
-    """Write a single-band float32 GeoTIFF (no CRS / no transform when left None)."""
-    profile = {
-        "driver": "GTiff",
-        "height": data.shape[0],
-        "width": data.shape[1],
-        "count": 1,
-        "dtype": "float32",
-        "nodata": nodata,
-    }
-    if transform is not None:
-        profile["transform"] = transform
-    if crs is not None:
-        profile["crs"] = crs
-    with rasterio.open(path, "w", **profile) as ds:
-        ds.write(data.astype(np.float32), 1)
-    return path
 
 
 def _read(path: Path) -> tuple[np.ndarray, Affine, float | None]:
@@ -121,13 +97,13 @@ def _synthetic_pair(tmp_path: Path, lamp_crs_in_file: str | None = MOON_STERE) -
     """
     lamp_t = Affine(250, 0, 20_000, 0, -250, 60_000)
     rows, cols = np.mgrid[0:41, 0:41]
-    lamp = _write(
+    lamp = write_geotiff(
         tmp_path / "lamp.tif", 1.0 + 0.001 * cols + 0.002 * rows, lamp_t, lamp_crs_in_file
     )
     dem_t = Affine(240, 0, 19_040, 0, -240, 60_960)
     r, c = np.mgrid[0:52, 0:52]
     east, north = dem_t @ (c + 0.5, r + 0.5)
-    dem = _write(tmp_path / "dem.tif", 0.01 * east - 0.02 * north, dem_t, MOON_STERE)
+    dem = write_geotiff(tmp_path / "dem.tif", 0.01 * east - 0.02 * north, dem_t, MOON_STERE)
     return lamp, dem
 
 
@@ -152,7 +128,7 @@ def test_missing_cells_refused_or_nan(tmp_path: Path) -> None:
     lamp, dem = _synthetic_pair(tmp_path)
     data, transform, _ = _read(lamp)
     data[21, 22] = data[18, 20] = data[20, 23] = -9999.0  # inside the 2 km crop, not the centre
-    holey = _write(tmp_path / "holey.tif", data, transform, MOON_STERE)
+    holey = write_geotiff(tmp_path / "holey.tif", data, transform, MOON_STERE)
     with pytest.raises(RasterError) as exc:
         crop_lunar(holey, dem, 2.0)
     _assert_one_line(exc, "3 of 81 cells missing", "max_missing_fraction")
@@ -167,7 +143,7 @@ def test_dem_nodata_respected(tmp_path: Path) -> None:
     lamp, dem = _synthetic_pair(tmp_path)
     data, transform, _ = _read(dem)
     data[10:16, 10:16] = -9999.0  # DEM pixels under LAMP rows/cols ~6-12, away from the centre
-    holey = _write(tmp_path / "dem_holey.tif", data, transform, MOON_STERE)
+    holey = write_geotiff(tmp_path / "dem_holey.tif", data, transform, MOON_STERE)
     with pytest.raises(RasterError) as exc:
         crop_lunar(lamp, holey, 8.0)
     _assert_one_line(exc, "cells missing", "max_missing_fraction")
@@ -240,7 +216,7 @@ def test_invalid_lamp_crs(tmp_path: Path) -> None:
 @pytest.mark.filterwarnings("ignore::rasterio.errors.NotGeoreferencedWarning")
 def test_lamp_without_transform(tmp_path: Path) -> None:
     _, dem = _synthetic_pair(tmp_path)
-    bare = _write(tmp_path / "bare.tif", np.ones((20, 20)))
+    bare = write_geotiff(tmp_path / "bare.tif", np.ones((20, 20)))
     with pytest.raises(RasterError) as exc:
         crop_lunar(bare, dem, 1.0, lamp_crs=MOON_STERE)
     _assert_one_line(exc, "LAMP", "no geotransform")
@@ -249,7 +225,7 @@ def test_lamp_without_transform(tmp_path: Path) -> None:
 @pytest.mark.filterwarnings("ignore::rasterio.errors.NotGeoreferencedWarning")
 def test_dem_without_georeferencing(tmp_path: Path) -> None:
     lamp, _ = _synthetic_pair(tmp_path)
-    bare = _write(tmp_path / "bare_dem.tif", np.zeros((50, 50)))
+    bare = write_geotiff(tmp_path / "bare_dem.tif", np.zeros((50, 50)))
     with pytest.raises(RasterError) as exc:
         crop_lunar(lamp, bare, 1.0)
     _assert_one_line(exc, "DEM", "no georeferencing")
@@ -258,7 +234,9 @@ def test_dem_without_georeferencing(tmp_path: Path) -> None:
 def test_dem_not_overlapping(tmp_path: Path) -> None:
     lamp, dem = _synthetic_pair(tmp_path)
     data, transform, _ = _read(dem)
-    far = _write(tmp_path / "far.tif", data, transform @ Affine.translation(5000, 0), MOON_STERE)
+    far = write_geotiff(
+        tmp_path / "far.tif", data, transform @ Affine.translation(5000, 0), MOON_STERE
+    )
     with pytest.raises(RasterError) as exc:
         crop_lunar(lamp, far, 1.0)
     _assert_one_line(exc, "does not overlap", "far.tif")
