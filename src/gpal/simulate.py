@@ -157,7 +157,7 @@ def _model_columns(
     local = local[valid[local]]
     unvisited = valid & ~rover.visited
     hp = record.hyperparameters
-    masked_mean = np.where(valid, mean, np.inf)
+    pred_argmin = int(np.argmin(np.where(valid, mean, np.inf)))  # the model's minimum cell
     return {
         "rmse_true": _rmse(mean[valid], surface.truth[valid]),
         "rmse_obs": _rmse(mean[valid], observed[valid]),
@@ -176,9 +176,9 @@ def _model_columns(
         "nll": record.nll,
         "jitter": record.jitter,
         "refit": record.refit,
-        "pred_argmin_cell": int(np.argmin(masked_mean)),
-        "pred_argmin_x1": float(surface.grid.coords[int(np.argmin(masked_mean)), 0]),
-        "pred_argmin_x2": float(surface.grid.coords[int(np.argmin(masked_mean)), 1]),
+        "pred_argmin_cell": pred_argmin,
+        "pred_argmin_x1": float(surface.grid.coords[pred_argmin, 0]),
+        "pred_argmin_x2": float(surface.grid.coords[pred_argmin, 1]),
         "fit_seconds": record.seconds,
     }
 
