@@ -250,6 +250,17 @@ def test_validate_end_to_end_on_traces(
     assert len(table) == len(validate.METRICS)
     text = (tmp_path / "out" / "fast_vs_paper.md").read_text()
     assert text.rstrip().splitlines()[-1].startswith("VERDICT:")
+    paths = validate.path_agreement(index)
+    assert list(paths["seed"]) == [0, 1] and set(paths["samples"]) == {len(traces["paper"])}
+    assert "Path agreement" in text
+
+
+def test_first_divergence_is_the_first_sample_where_paths_differ() -> None:
+    paper = np.array([4, 7, 1, 3])
+    assert validate.first_divergence(paper, np.array([4, 7, 2, 3])) == 3.0
+    assert validate.first_divergence(paper, np.array([9, 7, 1, 3])) == 1.0
+    assert np.isnan(validate.first_divergence(paper, paper.copy()))
+    assert validate.first_divergence(paper, paper[:3]) == 4.0
 
 
 def test_speed_step_table_sums_to_the_trial_time(traces: dict[str, pd.DataFrame]) -> None:

@@ -34,6 +34,7 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+import pyarrow.parquet as pq
 
 from gpal.metrics import MIN_SETTLED, SurfaceFacts, trial_metrics
 
@@ -124,6 +125,63 @@ def metrics_of(
         rows.append(row)
     frame = pd.DataFrame(rows, columns=["mode", "surface", "horizon", "seed", *METRICS])
     return frame.astype({name: float for name in METRICS})
+
+
+def first_divergence(paper: np.ndarray, fast: np.ndarray) -> float:
+    """The 1-based sample at which the fast path first visits another cell than the paper
+    path, or NaN when the paths are identical."""
+    common = min(len(paper), len(fast))
+    differ = np.flatnonzero(paper[:common] != fast[:common])
+    if differ.size:
+        return float(differ[0] + 1)
+    return float("nan") if len(paper) == len(fast) else float(common + 1)
+
+
+def path_agreement(index: pd.DataFrame) -> pd.DataFrame:
+    """Per paired trial: its length and the sample at which the two paths part (NaN: never).
+
+    This explains the verdict: the modes share every fit up to ``dense_until``, so their
+    paths agree there, and part soon after the first step the fast mode does not refit."""
+    rows = []
+    for (surface, horizon, seed), group in paired(index).groupby(["surface", "horizon", "seed"]):
+        cells = {
+            entry.mode: pq.read_table(entry.path, columns=["cell"])["cell"].to_numpy()
+            for entry in group.itertuples(index=False)
+        }
+        rows.append(
+            {
+                "surface": surface,
+                "horizon": horizon,
+                "seed": seed,
+                "samples": len(cells["paper"]),
+                "parts_at": first_divergence(cells["paper"], cells["fast"]),
+            }
+        )
+    return pd.DataFrame(rows, columns=["surface", "horizon", "seed", "samples", "parts_at"])
+
+
+def agreement_lines(paths: pd.DataFrame) -> list[str]:
+    """The path-agreement table of the report, one row per (surface, horizon)."""
+    out = [
+        "",
+        "Path agreement (same seed in both modes): trials whose fast path is the paper path",
+        "throughout, and the sample at which the others part (median, range):",
+        "",
+        "| surface | horizon | trials | identical paths | parts at, median | parts at, range "
+        "| samples per trial |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for (surface, horizon), group in paths.groupby(["surface", "horizon"], sort=True):
+        parted = group["parts_at"].dropna()
+        if parted.empty:
+            median, spread = "—", "—"
+        else:
+            median, spread = f"{parted.median():.0f}", f"{parted.min():.0f}-{parted.max():.0f}"
+        out.append(
+            f"| {surface} | {horizon} | {len(group)} | {group['parts_at'].isna().sum()} "
+            f"| {median} | {spread} | {group['samples'].max()} |"
+        )
+    return out
 
 
 @dataclass(frozen=True)
@@ -276,8 +334,14 @@ def paired_summary(comparisons: Sequence[Comparison]) -> str:
     )
 
 
-def markdown(comparisons: Sequence[Comparison], metrics: pd.DataFrame, line: str) -> str:
-    """The report: one table row per comparison, convergence rates, then the verdict."""
+def markdown(
+    comparisons: Sequence[Comparison],
+    metrics: pd.DataFrame,
+    line: str,
+    paths: pd.DataFrame | None = None,
+) -> str:
+    """The report: one table row per comparison, convergence rates, path agreement,
+    then the verdict."""
     out = [
         "# fast vs paper fit mode",
         "",
@@ -314,6 +378,8 @@ def markdown(comparisons: Sequence[Comparison], metrics: pd.DataFrame, line: str
                 f"| {surface} | {horizon} | {row.get('paper', np.nan):.2f} "
                 f"| {row.get('fast', np.nan):.2f} |"
             )
+    if paths is not None and not paths.empty:
+        out += agreement_lines(paths)
     out += ["", paired_summary(comparisons), "", line, ""]
     return "\n".join(out)
 
@@ -327,7 +393,8 @@ def run(
     ok, line = verdict(comparisons)
     out_dir.mkdir(parents=True, exist_ok=True)
     comparison_table(comparisons).to_csv(out_dir / "fast_vs_paper.csv", index=False)
-    (out_dir / "fast_vs_paper.md").write_text(markdown(comparisons, metrics, line))
+    paths = path_agreement(index)
+    (out_dir / "fast_vs_paper.md").write_text(markdown(comparisons, metrics, line, paths))
     return ok, comparisons
 
 
