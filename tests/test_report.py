@@ -63,6 +63,8 @@ def test_headline_counts_are_those_of_the_table(report_run):
         counts.get(PARTLY, 0),
         counts.get(NOT, 0),
     ]
+    # the tiny config runs parabola_noisy and lunar_3km only: the others are named
+    assert "claims on parabola, townsend, townsend_noisy, lunar_6km not checked" in first
 
 
 def test_found_minimum_claim_is_computed_from_metrics(report_run):

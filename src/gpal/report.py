@@ -479,9 +479,21 @@ def truth_free(con: duckdb.DuckDBPyConnection) -> pd.DataFrame:
     return con.execute(TRUTH_FREE_SQL).df()
 
 
-def headline(claims: pd.DataFrame, loo: pd.DataFrame, n_trials: int, fit_modes: str) -> list[str]:
-    """Three lines that summarise the report (regenerated with it)."""
+def headline(
+    claims: pd.DataFrame,
+    loo: pd.DataFrame,
+    n_trials: int,
+    fit_modes: str,
+    unchecked: Sequence[str] = (),
+) -> list[str]:
+    """Three lines that summarise the report (regenerated with it); ``unchecked`` names
+    the paper's surfaces this run has no trials of, whose claims are left out."""
     claims = claims[claims.verdict != NOT_RUN]
+    left_out = (
+        f"; claims on {', '.join(unchecked)} not checked: no trials in this run"
+        if unchecked
+        else ""
+    )
     counts = claims.verdict.value_counts()
     per_surface = (
         claims[claims.surface != "all"]
@@ -495,7 +507,7 @@ def headline(claims: pd.DataFrame, loo: pd.DataFrame, n_trials: int, fit_modes: 
     return [
         f"Of {len(claims)} checkable claims, {counts.get(REPRODUCED, 0)} reproduced, "
         f"{counts.get(PARTLY, 0)} partly, {counts.get(NOT, 0)} not "
-        f"({n_trials} trials, GP fit mode {fit_modes}, no parameter tuned).",
+        f"({n_trials} trials, GP fit mode {fit_modes}, no parameter tuned){left_out}.",
         f"Best reproduced: {SURFACE_TITLES.get(best, best)} "
         f"({100 * per_surface.get(best, 0):.0f}% of its claims); weakest: "
         f"{SURFACE_TITLES.get(worst, worst)} ({100 * per_surface.get(worst, 0):.0f}%).",
@@ -516,8 +528,10 @@ def write_report(database: Path, out_md: Path, out_csv: Path, out_headline: Path
         loo = truth_free(con)
         fit_modes = con.execute("SELECT DISTINCT fit_mode FROM trials").df().fit_mode.tolist()
         n_trials = con.execute("SELECT count(*) FROM trials").fetchone()[0]
+        run_surfaces = set(con.execute("SELECT DISTINCT surface FROM trials").df().surface)
     modes = ", ".join(map(str, fit_modes))
-    lines = headline(claims, loo, n_trials, modes)
+    unchecked = [s for s in SURFACE_TITLES if s != "all" and s not in run_surfaces]
+    lines = headline(claims, loo, n_trials, modes, unchecked)
     parts = [
         "# Reproduction report",
         "",
