@@ -98,6 +98,16 @@ def test_update_readme_replaces_only_the_headline_block(tmp_path):
     assert readme.read_text() == (
         "top\n<!-- headline:start -->\n- one\n- two\n- three\n<!-- headline:end -->\nbottom\n"
     )
+    readme.write_text("<!-- headline:start -->\n- a\n<!-- headline:end -->\n<!-- fast:start -->\n")
+    missing = re.escape("no <!-- fast:start --> ... <!-- fast:end --> block")
+    with pytest.raises(ValueError, match=missing):
+        update_readme(readme, headline, block="fast")
+    readme.write_text(readme.read_text() + "<!-- fast:end -->\n")
+    update_readme(readme, headline, block="fast")
+    assert readme.read_text() == (
+        "<!-- headline:start -->\n- a\n<!-- headline:end -->\n"
+        "<!-- fast:start -->\n- one\n- two\n- three\n<!-- fast:end -->\n"
+    )
 
 
 def test_report_target_reruns_from_the_database_alone(report_run, tmp_path):

@@ -202,8 +202,11 @@ def cmd_report(args: argparse.Namespace) -> None:
     from gpal.report import update_readme, write_report
 
     if args.update_readme:
-        update_readme(Path(args.update_readme), Path(args.headline))
-        print(f"{args.update_readme}: headline updated from {args.headline}", file=sys.stderr)
+        update_readme(Path(args.update_readme), Path(args.headline), args.block)
+        print(
+            f"{args.update_readme}: block {args.block!r} updated from {args.headline}",
+            file=sys.stderr,
+        )
         return
     write_report(Path(args.database), Path(args.out), Path(args.csv), Path(args.headline))
     print(f"report: {args.out}, {args.csv}, {args.headline}", file=sys.stderr)
@@ -375,6 +378,11 @@ def build_parser() -> argparse.ArgumentParser:
     report.add_argument("--headline", default="results/reproduction_headline.txt")
     report.add_argument(
         "--update-readme", metavar="README", help="only rewrite README's headline block"
+    )
+    report.add_argument(
+        "--block",
+        default="headline",
+        help="with --update-readme: the block <!-- BLOCK:start --> ... <!-- BLOCK:end -->",
     )
     report.set_defaults(func=cmd_report)
 

@@ -565,15 +565,14 @@ def write_report(database: Path, out_md: Path, out_csv: Path, out_headline: Path
     out_headline.write_text("\n".join(lines) + "\n")
 
 
-README_START, README_END = "<!-- headline:start -->", "<!-- headline:end -->"
-
-
-def update_readme(readme: Path, headline_file: Path) -> None:
-    """Replace the README block between the headline markers with the generated lines."""
+def update_readme(readme: Path, headline_file: Path, block: str = "headline") -> None:
+    """Replace the README block between ``<!-- {block}:start -->`` and ``<!-- {block}:end -->``
+    with the generated lines (one README can hold the headlines of several runs)."""
+    start, end = f"<!-- {block}:start -->", f"<!-- {block}:end -->"
     text = readme.read_text()
-    if README_START not in text or README_END not in text:
-        raise ValueError(f"{readme} has no {README_START} ... {README_END} block: add one")
-    head, rest = text.split(README_START, 1)
-    _, tail = rest.split(README_END, 1)
+    if start not in text or end not in text:
+        raise ValueError(f"{readme} has no {start} ... {end} block: add one")
+    head, rest = text.split(start, 1)
+    _, tail = rest.split(end, 1)
     body = "".join(f"- {line}\n" for line in headline_file.read_text().splitlines() if line)
-    readme.write_text(f"{head}{README_START}\n{body}{README_END}{tail}")
+    readme.write_text(f"{head}{start}\n{body}{end}{tail}")
