@@ -269,3 +269,12 @@ def test_speed_step_table_sums_to_the_trial_time(traces: dict[str, pd.DataFrame]
     assert table["block_seconds"].sum() == pytest.approx(trace["step_seconds"].sum())
     assert table["refits"].sum() == int(trace["refit"].fillna(False).sum())
     assert set(TIMING_COLUMNS) <= set(trace.columns)
+
+
+def test_speed_equivalence_check_detects_a_different_path(traces: dict[str, pd.DataFrame]) -> None:
+    paper = traces["paper"]
+    same = speed.equivalence(paper, paper.copy())
+    assert same == {"same_path": True, "parts_at_sample": None, "max_abs_rmse_difference": 0.0}
+    moved = paper.copy()
+    moved.loc[moved.index[3], "cell"] = -1
+    assert speed.equivalence(paper, moved)["parts_at_sample"] == 4.0

@@ -12,7 +12,11 @@ those of a real job: the peak RSS comes from ``os.wait4``, i.e. the kernel's
     number); without that file the report says "not measured";
 (c) time per step against the number of samples for one long townsend gpal trial in
     fast mode: a table (per block of samples) and a PNG;
-(d) peak RSS of every trial job above.
+(d) peak RSS of every trial job above;
+(e) an equivalence check of the fast mode's machinery: the same parabola trial in fast
+    mode with ``dense_until`` beyond the budget, i.e. refitting at every sample like
+    paper mode but through the closed-form gradient and the exact posterior update; its
+    path must be the paper path and its RMSE curve the paper curve (to rounding).
 
 Writes ``speed.md`` and ``speed.json`` (and ``speed_townsend_steps.png``) into
 ``--out-dir``. Usage::
@@ -43,6 +47,9 @@ TARGET_PAPER_S_PER_SAMPLE = 0.5
 TARGET_TOWNSEND_SECONDS = 15.0
 TARGET_PEAK_RSS_MB = 1024.0
 BLOCK = 100  # samples per row of the time-per-step table
+#: fast-mode settings that refit at every sample: ``dense_until`` beyond any budget
+EVERY_STEP = {"fit": {"dense_until": 10**9}}
+EVERY_STEP_LABEL = "fast, refit every step"
 
 
 @dataclass(frozen=True)
@@ -68,14 +75,24 @@ class TrialRun:
 
 
 def run_trial_job(
-    surface: str, strategy: str, horizon: str, seed: int, fit: str, out: Path
+    surface: str,
+    strategy: str,
+    horizon: str,
+    seed: int,
+    fit: str,
+    out: Path,
+    settings: dict | None = None,
+    label: str | None = None,
 ) -> tuple[TrialRun, pd.DataFrame]:
-    """Run one trial as a child process and measure it (wall clock and ``ru_maxrss``)."""
+    """Run one trial as a child process and measure it (wall clock and ``ru_maxrss``);
+    ``settings`` go to ``--settings-json``, ``label`` names the fit in the report."""
     command = [
         sys.executable, "-m", "gpal.cli", "trial", "--surface", surface,
         "--strategy", strategy, "--horizon", horizon, "--seed", str(seed),
         "--fit", fit, "--out", str(out),
     ]  # fmt: skip
+    if settings:
+        command += ["--settings-json", json.dumps(settings)]
     started = time.perf_counter()
     child = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     assert child.stderr is not None
@@ -94,7 +111,7 @@ def run_trial_job(
         strategy=strategy,
         horizon=horizon,
         seed=seed,
-        fit=fit,
+        fit=label or fit,
         samples=len(trace),
         refits=int(refit.sum()),
         wall_seconds=wall,
@@ -199,6 +216,20 @@ def environment() -> dict[str, object]:
     }
 
 
+def equivalence(paper: pd.DataFrame, every_step: pd.DataFrame) -> dict[str, object]:
+    """(e): does fast mode refitting at every step retrace paper mode's trial?"""
+    from gpal.benchmarks.validate import first_divergence
+
+    parts_at = first_divergence(paper["cell"].to_numpy(), every_step["cell"].to_numpy())
+    same = bool(np.isnan(parts_at))
+    rmse = np.abs(paper["rmse_true"].to_numpy() - every_step["rmse_true"].to_numpy())
+    return {
+        "same_path": same,
+        "parts_at_sample": None if same else parts_at,
+        "max_abs_rmse_difference": float(np.nanmax(rmse)) if same else None,
+    }
+
+
 def targets(paper: TrialRun, fast: TrialRun, town: TrialRun, runs: Sequence[TrialRun]) -> dict:
     """Each target of the issue with the measured value and whether it is met."""
     speedup = paper.trial_seconds / fast.trial_seconds
@@ -258,6 +289,20 @@ def markdown(report: dict, table: pd.DataFrame) -> str:
         )
     else:
         out.append(f"Measured by the pipeline: {grid['seconds']:.1f} s (from `{grid['source']}`).")
+    every = report["every_step"]
+    out += ["", "## Fast mode refitting at every step vs paper mode (e)", ""]
+    if every["same_path"]:
+        out.append(
+            f"Same path as paper mode; largest |RMSE difference| over the trial "
+            f"{every['max_abs_rmse_difference']:.2g}; trial loop "
+            f"{every['speedup_trial_loop']:.1f}x faster than paper mode."
+        )
+    else:
+        out.append(
+            f"DIFFERENT path from paper mode: the paths part at sample "
+            f"{every['parts_at_sample']:.0f} (trial loop {every['speedup_trial_loop']:.1f}x "
+            "faster)."
+        )
     out += [
         "",
         "## Time per step, townsend fast (c)",
@@ -289,10 +334,16 @@ def run(out_dir: Path, grid_seconds: Path | None, seed: int = 0) -> dict:
     report: dict[str, object] = {"environment": environment()}
     with tempfile.TemporaryDirectory(prefix="gpal-speed-") as tmp:
         work = Path(tmp)
-        paper, _ = run_trial_job("parabola", "gpal", "3", seed, "paper", work / "paper.parquet")
+        paper, paper_trace = run_trial_job(
+            "parabola", "gpal", "3", seed, "paper", work / "paper.parquet"
+        )
         fast, _ = run_trial_job("parabola", "gpal", "3", seed, "fast", work / "fast.parquet")
+        every, every_trace = run_trial_job(
+            "parabola", "gpal", "3", seed, "fast", work / "every.parquet",
+            settings=EVERY_STEP, label=EVERY_STEP_LABEL,
+        )  # fmt: skip
         town, trace = run_trial_job("townsend", "gpal", "3", seed, "fast", work / "town.parquet")
-    runs = [paper, fast, town]
+    runs = [paper, fast, every, town]
     table = step_table(trace)
     plot_steps(trace, out_dir / "speed_townsend_steps.png")
     report.update(
@@ -301,6 +352,10 @@ def run(out_dir: Path, grid_seconds: Path | None, seed: int = 0) -> dict:
             "runs": [asdict(r) for r in runs],
             "parabola_speedup_trial_loop": paper.trial_seconds / fast.trial_seconds,
             "parabola_speedup_wall": paper.wall_seconds / fast.wall_seconds,
+            "every_step": {
+                **equivalence(paper_trace, every_trace),
+                "speedup_trial_loop": paper.trial_seconds / every.trial_seconds,
+            },
             "townsend_steps": table.to_dict(orient="records"),
             "targets": targets(paper, fast, town, runs),
             "grid": read_grid_seconds(grid_seconds),
