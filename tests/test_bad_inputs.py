@@ -191,6 +191,11 @@ def _config(edit: Callable[[str], str]) -> Build:
     return build
 
 
+def _override(value: str) -> Build:
+    """A copy of the workflow run with ``--config value``."""
+    return lambda root: [str(copy_workflow(root / "workflow_copy")), "--config", value]
+
+
 def _sub(old: str, new: str) -> Callable[[str], str]:
     return lambda text: text.replace(old, new, 1)
 
@@ -332,6 +337,11 @@ CASES: dict[str, Case] = {
         ("config: strategies.gpal.horizons.0", "'0' does not match", "config.schema.yaml"),
         **SNAKEMAKE,
     ),
+    "nested --config value (arrives as text)": Case(
+        _override("trial={n0: 12}"),
+        ("config: trial.n0: '12' is text, not integer", "--config", "--configfile"),
+        **SNAKEMAKE,
+    ),
     "config strategy without a rule": Case(
         _config(_sub("\nstrategies:\n", '\nstrategies:\n  zigzag: {horizons: ["1"], seeds: 1}\n')),
         ("strategy 'zigzag' has no trial rule", "workflow/rules/strategies/zigzag.smk"),
@@ -354,7 +364,8 @@ def _paths(root: Path) -> set[Path]:
 def _run(case: Case, args: list[str], root: Path) -> subprocess.CompletedProcess[str]:
     """Run the case's command (its inputs already built) in ``root``."""
     if case.tool == "snakemake":
-        return snakemake(Path(args[0]), "-n", configfile=None, check=False, timeout=120)
+        workdir, *extra = args
+        return snakemake(Path(workdir), "-n", *extra, configfile=None, check=False, timeout=120)
     env = {k: v for k, v in os.environ.items() if k not in ("GPAL_RAW_MIRROR", "GPAL_PLUGINS")}
     return subprocess.run(
         [*_gpal_command(), *args], cwd=root, capture_output=True, text=True, env=env, timeout=120

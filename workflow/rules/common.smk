@@ -17,6 +17,13 @@ def config_error(error):
         unknown = ", ".join(repr(key) for key in sorted(set(error.instance) - set(allowed)))
         under = f"under {where}" if where else "at the top level"
         return f"config: unknown key {unknown} {under}: allowed are {', '.join(allowed)}"
+    wanted = error.validator_value if error.validator == "type" else None
+    if isinstance(error.instance, str) and wanted in ("integer", "number", "boolean"):
+        return (
+            f"config: {where}: {error.instance!r} is text, not {wanted}: values nested in "
+            "--config (e.g. trial={n0: 12}) arrive as text; set them in a YAML file "
+            "and pass it with --configfile"
+        )
     message = " ".join(error.message.split())
     return f"config: {where or 'top level'}: {message}: fix it (see {SCHEMA_FILE})"
 
