@@ -81,8 +81,8 @@ def plot_boxplots(con: duckdb.DuckDBPyConnection, surface: str, out: Path) -> No
         "SELECT strategy, horizon, convergence_rate FROM summary WHERE surface = ?", [surface]
     ).df()
     configs = _ordered_configs(summary)
-    labels = [f"{s}\n{h}" for s, h in configs]
-    fig, axes = plt.subplots(1, len(BOX_METRICS), figsize=(5.5 * len(BOX_METRICS), 4.2))
+    labels = [f"{s} {h}" for s, h in configs]
+    fig, axes = plt.subplots(1, len(BOX_METRICS), figsize=(5.5 * len(BOX_METRICS), 4.8))
     for ax, (column, title) in zip(axes, BOX_METRICS, strict=True):
         data = [
             metrics.loc[
@@ -105,8 +105,11 @@ def plot_boxplots(con: duckdb.DuckDBPyConnection, surface: str, out: Path) -> No
                 annotation_clip=False,
             )
         ax.set_title(title, fontsize=10, pad=14)
-        ax.tick_params(axis="x", labelsize=7)
-    fig.suptitle(f"{surface}: converged trials (convergence rate above each box)", fontsize=11)
+        ax.tick_params(axis="x", labelsize=7, labelrotation=55)
+        plt.setp(ax.get_xticklabels(), ha="right", rotation_mode="anchor")
+    fig.suptitle(
+        f"{surface}: converged trials (convergence rate above each box)", fontsize=11, y=1.03
+    )
     _save(fig, out)
 
 
