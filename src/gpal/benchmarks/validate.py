@@ -11,7 +11,8 @@ trials of each mode; a comparison with fewer than two paper values is reported a
 "n/a" and does not count, but a fast mode with no value where paper has some fails.
 
 The verdict line says whether fast may become the default: yes only if no comparison
-failed and at least one comparison could be made.
+failed and at least one comparison could be made. A path-agreement table explains the
+result: for each seed, the sample at which the fast path first leaves the paper path.
 
 Traces are found by path: ``{traces_dir}/fit={mode}/surface={s}/strategy=gpal/
 horizon={h}/seed={n}.parquet``. Usage::
