@@ -213,59 +213,13 @@ def cmd_report(args: argparse.Namespace) -> None:
 
 
 def cmd_check_traces(args: argparse.Namespace) -> None:
-    """Fail, naming file and column, if a trace holds a NaN or infinite number, or a model
-    column is null once the first model exists; write the ``--out`` flag when all pass.
-
-    Nulls are expected before the first model (rows before n0 samples), in
-    ``distance_3d_cum`` on flat benchmarks and in ``rmse_unvisited`` once every cell is
-    visited; NaN never is (the trace writer stores a missing float as null).
-    """
-    import numpy as np
-    import pyarrow as pa
-    import pyarrow.compute as pc
-    import pyarrow.parquet as pq
-
-    from gpal.storage import TRACE_SCHEMA, validate_trace
+    """Fail, naming file and column, on a trace that :func:`gpal.storage.trace_problem`
+    rejects (every bad file on its own line); write the ``--out`` flag when all pass."""
+    from gpal.storage import trace_problem
 
     if args.out:
         _check_writable(Path(args.out))
-    may_be_null = {"distance_3d_cum", "rmse_unvisited"}
-    fix = "delete it and rerun its trial (snakemake -j2)"
-    problems: list[str] = []
-    for path in map(Path, args.traces):
-        try:
-            validate_trace(path)  # exists and has the trace schema
-        except ValueError as err:
-            problems.append(str(err))
-            continue
-        table = pq.read_table(path)
-        steps = table.column("step").to_numpy()
-        fitted = np.flatnonzero(table.column("rmse_true").is_valid().to_numpy(zero_copy_only=False))
-        first = int(fitted[0]) if fitted.size else len(steps)
-        found: list[str] = []  # one phrase per bad column, reported on one line per file
-        for field in TRACE_SCHEMA:
-            column = table.column(field.name)
-            if pa.types.is_floating(field.type):
-                bad = pc.fill_null(pc.invert(pc.is_finite(column)), False)
-                hits = np.flatnonzero(bad.to_numpy(zero_copy_only=False))
-                if hits.size:
-                    found.append(
-                        f"column {field.name} has {hits.size} NaN or infinite value(s), "
-                        f"first at step {steps[hits[0]]}"
-                    )
-                    continue
-            if field.nullable and field.name not in may_be_null:
-                null = column.is_null().to_numpy(zero_copy_only=False)[first:]
-                if null.any():
-                    found.append(
-                        f"column {field.name} is null after the first model "
-                        f"(step {steps[first + int(np.argmax(null))]}; a NaN result?)"
-                    )
-        if not fitted.size:
-            found.insert(0, "no model was fitted (rmse_true is null in every row)")
-        if found:
-            more = f" (and {len(found) - 1} more column(s))" if len(found) > 1 else ""
-            problems.append(f"trace {path}: {found[0]}{more}: {fix}")
+    problems = [p for p in map(trace_problem, map(Path, args.traces)) if p is not None]
     for problem in problems[:-1]:
         print(f"gpal: error: {problem}", file=sys.stderr)
     if problems:

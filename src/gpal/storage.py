@@ -199,6 +199,56 @@ def validate_trace(path: Path) -> pa.Schema:
     return schema
 
 
+#: Model columns that may be null after the first model: no DEM on the flat benchmarks,
+#: and no unvisited cell left once every cell is visited.
+MAY_BE_NULL = frozenset({"distance_3d_cum", "rmse_unvisited"})
+
+
+def trace_problem(path: Path) -> str | None:
+    """What is wrong with a trace file, in one line with the fix, or None if nothing is.
+
+    Wrong: missing or unreadable, not the trace schema, no model fitted, a NaN or
+    infinite number, or a null model column once the first model exists. Nulls are
+    expected before the first model (rows before n0 samples) and in :data:`MAY_BE_NULL`;
+    NaN never is (the trace writer stores a missing float as null).
+    """
+    import pyarrow.compute as pc
+
+    try:
+        validate_trace(path)
+    except TraceError as err:
+        return str(err)
+    table = pq.read_table(path)
+    steps = table.column("step").to_numpy()
+    fitted = np.flatnonzero(table.column("rmse_true").is_valid().to_numpy(zero_copy_only=False))
+    first = int(fitted[0]) if fitted.size else len(steps)
+    found: list[str] = []  # one phrase per bad column
+    for field in TRACE_SCHEMA:
+        column = table.column(field.name)
+        if pa.types.is_floating(field.type):
+            bad = pc.fill_null(pc.invert(pc.is_finite(column)), False)
+            hits = np.flatnonzero(bad.to_numpy(zero_copy_only=False))
+            if hits.size:
+                found.append(
+                    f"column {field.name} has {hits.size} NaN or infinite value(s), "
+                    f"first at step {steps[hits[0]]}"
+                )
+                continue
+        if field.nullable and field.name not in MAY_BE_NULL:
+            null = column.is_null().to_numpy(zero_copy_only=False)[first:]
+            if null.any():
+                found.append(
+                    f"column {field.name} is null after the first model "
+                    f"(step {steps[first + int(np.argmax(null))]}; a NaN result?)"
+                )
+    if not fitted.size:
+        found.insert(0, "no model was fitted (rmse_true is null in every row)")
+    if not found:
+        return None
+    more = f" (and {len(found) - 1} more column(s))" if len(found) > 1 else ""
+    return f"trace {path}: {found[0]}{more}: delete it and rerun its trial (snakemake -j2)"
+
+
 def read_trace(path: Path) -> pd.DataFrame:
     validate_trace(path)
     return pq.read_table(path).to_pandas()
