@@ -526,10 +526,10 @@ def write_report(database: Path, out_md: Path, out_csv: Path, out_headline: Path
     with duckdb.connect(str(database), read_only=True) as con:
         claims = evaluate(con)
         loo = truth_free(con)
-        fit_modes = con.execute("SELECT DISTINCT fit_mode FROM trials").df().fit_mode.tolist()
-        n_trials = con.execute("SELECT count(*) FROM trials").fetchone()[0]
-        run_surfaces = set(con.execute("SELECT DISTINCT surface FROM trials").df().surface)
-    modes = ", ".join(map(str, fit_modes))
+        trials = con.execute("SELECT surface, fit_mode FROM trials").df()
+    n_trials = len(trials)
+    modes = ", ".join(map(str, trials.fit_mode.drop_duplicates()))
+    run_surfaces = set(trials.surface)
     unchecked = [s for s in SURFACE_TITLES if s != "all" and s not in run_surfaces]
     lines = headline(claims, loo, n_trials, modes, unchecked)
     parts = [

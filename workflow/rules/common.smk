@@ -31,15 +31,17 @@ def config_error(error):
 def validate_config(config, schema_file):
     """Snakemake's schema validation; a failure is one line (no schema dump), then exit 1.
 
-    An unknown key is reported before what it causes (e.g. 'seedz' makes 'seeds' missing).
+    ``schema_file`` is relative to the repository root (the Snakefile's folder). An
+    unknown key is reported before what it causes (e.g. 'seedz' makes 'seeds' missing).
     """
+    schema_path = os.path.join(workflow.basedir, schema_file)
     try:
-        validate(config, workflow.source_path(schema_file))
+        validate(config, schema_path)
     except WorkflowError:
         import jsonschema
         import yaml
 
-        with open(workflow.source_path(schema_file)) as handle:
+        with open(schema_path) as handle:
             schema = yaml.safe_load(handle)
         errors = sorted(
             jsonschema.Draft202012Validator(schema).iter_errors(config),
@@ -52,7 +54,7 @@ def validate_config(config, schema_file):
 
 
 SCHEMA_FILE = "workflow/schemas/config.schema.yaml"
-validate_config(config, "../schemas/config.schema.yaml")
+validate_config(config, SCHEMA_FILE)
 
 TRACE = "results/traces/surface={surface}/strategy={strategy}/horizon={horizon}/seed={seed}.parquet"
 SURFACE_FILE = "data/surfaces/{surface}.parquet"

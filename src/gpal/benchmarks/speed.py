@@ -41,6 +41,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from gpal.benchmarks.validate import first_divergence
+
 #: Targets of the "Speed" issue, checked and reported (never asserted).
 TARGET_SPEEDUP = 20.0
 TARGET_PAPER_S_PER_SAMPLE = 0.5
@@ -218,8 +220,6 @@ def environment() -> dict[str, object]:
 
 def equivalence(paper: pd.DataFrame, every_step: pd.DataFrame) -> dict[str, object]:
     """(e): does fast mode refitting at every step retrace paper mode's trial?"""
-    from gpal.benchmarks.validate import first_divergence
-
     parts_at = first_divergence(paper["cell"].to_numpy(), every_step["cell"].to_numpy())
     same = bool(np.isnan(parts_at))
     rmse = np.abs(paper["rmse_true"].to_numpy() - every_step["rmse_true"].to_numpy())
