@@ -232,6 +232,27 @@ def test_validate_compares_fast_median_with_paper_iqr() -> None:
     assert not ok and "s/h=3/final_rmse" in line
 
 
+def test_self_check_applies_the_rule_to_each_mode_against_itself() -> None:
+    """First half of the seeds (median) against the second half (IQR), per mode."""
+    rows = []
+    for mode, second_half in (("paper", [1.0, 2.0, 3.0]), ("fast", [10.0, 11.0, 12.0])):
+        values = [1.5, 2.0, 2.5, *second_half]  # seeds 0-2, then seeds 3-5
+        for seed, value in enumerate(values):
+            row = {"mode": mode, "surface": "s", "horizon": "3", "seed": seed}
+            rows.append(row | {name: value for name in validate.METRICS})
+    check = validate.self_check(pd.DataFrame(rows))
+    assert len(check) == 2 * len(validate.METRICS)
+    status = check.groupby("mode")["status"].unique()
+    assert list(status["paper"]) == ["inside"]  # median 2.0 inside [1.5, 2.5]
+    assert list(status["fast"]) == ["outside"]  # median 2.0 outside [10.5, 11.5]
+    assert set(check["candidate_seeds"]) == {"0-2"} and set(check["reference_seeds"]) == {"3-5"}
+    lines = validate.self_check_lines(check)
+    fast_row = next(line for line in lines if line.startswith("| fast "))
+    assert f"| {len(validate.METRICS)} | {len(validate.METRICS)} |" in fast_row
+    too_few = validate.self_check(pd.DataFrame(rows).query("seed < 4"))  # 2 seeds per half
+    assert too_few.empty and "needs at least" in validate.self_check_lines(too_few)[-1]
+
+
 def test_validate_end_to_end_on_traces(
     traces: dict[str, pd.DataFrame], tiny: Surface, tmp_path: Path
 ) -> None:
@@ -253,6 +274,8 @@ def test_validate_end_to_end_on_traces(
     paths = validate.path_agreement(index)
     assert list(paths["seed"]) == [0, 1] and set(paths["samples"]) == {len(traces["paper"])}
     assert "Path agreement" in text
+    assert "Self-check of the rule" in text  # two seeds: too few, and the report says so
+    assert (tmp_path / "out" / "fast_vs_paper_self_check.csv").exists()
 
 
 def test_first_divergence_is_the_first_sample_where_paths_differ() -> None:

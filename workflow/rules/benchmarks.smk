@@ -28,6 +28,7 @@ rule compare_fit_modes:
             caption="../report/fast_vs_paper.rst",
         ),
         csv="results/benchmarks/fast_vs_paper.csv",
+        self_check="results/benchmarks/fast_vs_paper_self_check.csv",
     conda:
         ENV
     log:

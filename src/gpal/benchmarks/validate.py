@@ -241,6 +241,41 @@ def holm(p_values: Sequence[float]) -> list[float]:
     return adjusted.tolist()
 
 
+@dataclass(frozen=True)
+class RuleOutcome:
+    """The acceptance rule on one metric: candidate median against the reference IQR."""
+
+    reference_n: int
+    candidate_n: int
+    q1: float
+    median: float
+    q3: float
+    candidate_median: float
+    status: str  # inside | outside | fast has no value | n/a
+
+
+def iqr_rule(reference: np.ndarray, candidate: np.ndarray) -> RuleOutcome:
+    """Is the candidate's median inside the reference's [Q1, Q3]? NaN values are dropped.
+
+    Fewer than two reference values: "n/a" (does not count); no candidate value where
+    the reference has some: a failure ("fast has no value")."""
+    nan = float("nan")
+    reference = reference[np.isfinite(reference)]
+    candidate = candidate[np.isfinite(candidate)]
+    q1, med, q3 = np.quantile(reference, [0.25, 0.5, 0.75]) if reference.size else (nan,) * 3
+    candidate_median = float(np.median(candidate)) if candidate.size else nan
+    if reference.size < 2:
+        status = "n/a"
+    elif not candidate.size:
+        status = "fast has no value"
+    else:
+        status = "inside" if q1 <= candidate_median <= q3 else "outside"
+    return RuleOutcome(
+        int(reference.size), int(candidate.size), float(q1), float(med), float(q3),
+        candidate_median, status,
+    )  # fmt: skip
+
+
 def compare_one(
     surface: str, horizon: str, metric: str, paper: np.ndarray, fast: np.ndarray, seeds: int
 ) -> Comparison:
@@ -254,18 +289,10 @@ def compare_one(
     diffs = fast[both] - paper[both] if both is not None else np.empty(0)
     paired = float(np.median(diffs)) if diffs.size else nan
     p_value = sign_flip_p(diffs) if diffs.size else nan
-    paper, fast = paper[np.isfinite(paper)], fast[np.isfinite(fast)]
-    q1, med, q3 = np.quantile(paper, [0.25, 0.5, 0.75]) if paper.size else (nan, nan, nan)
-    fast_median = float(np.median(fast)) if fast.size else nan
-    if paper.size < 2:
-        status = "n/a"
-    elif not fast.size:
-        status = "fast has no value"
-    else:
-        status = "inside" if q1 <= fast_median <= q3 else "outside"
+    rule = iqr_rule(paper, fast)
     return Comparison(
-        surface, horizon, metric, seeds, int(paper.size), int(fast.size),
-        float(q1), float(med), float(q3), fast_median, paired, p_value, status,
+        surface, horizon, metric, seeds, rule.reference_n, rule.candidate_n, rule.q1,
+        rule.median, rule.q3, rule.candidate_median, paired, p_value, rule.status,
     )  # fmt: skip
 
 
@@ -286,6 +313,76 @@ def compare(metrics: pd.DataFrame) -> list[Comparison]:
                     seeds,
                 )
             )
+    return out
+
+
+#: Seeds per half the self-check needs: with fewer, an IQR says little.
+MIN_HALF = 3
+#: False alarms named in the self-check table (all are in its CSV).
+SHOWN = 4
+
+
+def self_check(metrics: pd.DataFrame) -> pd.DataFrame:
+    """The acceptance rule applied to each mode against itself.
+
+    For every (mode, surface, horizon, metric): the median over the first half of the
+    seeds (sorted) against the IQR of the second half, the design of the verdict with
+    the same method on both sides. Every "outside" is therefore a false alarm, and their
+    share calibrates the verdict: a rule that rejects a mode against itself at this seed
+    count cannot tell fast from paper. Groups with fewer than :data:`MIN_HALF` seeds per
+    half are left out. This does not enter the verdict.
+    """
+    rows = []
+    for (mode, surface, horizon), group in metrics.groupby(["mode", "surface", "horizon"]):
+        seeds = np.sort(group["seed"].unique())
+        half = len(seeds) // 2
+        if half < MIN_HALF:
+            continue
+        first = group[group["seed"].isin(seeds[:half])]
+        second = group[group["seed"].isin(seeds[half : 2 * half])]
+        for metric in METRICS:
+            outcome = iqr_rule(second[metric].to_numpy(), first[metric].to_numpy())
+            rows.append(
+                {
+                    "mode": mode,
+                    "surface": surface,
+                    "horizon": horizon,
+                    "metric": metric,
+                    "candidate_seeds": f"{seeds[0]}-{seeds[half - 1]}",
+                    "reference_seeds": f"{seeds[half]}-{seeds[2 * half - 1]}",
+                    **outcome.__dict__,
+                }
+            )
+    columns = ["mode", "surface", "horizon", "metric", "candidate_seeds", "reference_seeds"]
+    return pd.DataFrame(rows, columns=[*columns, *RuleOutcome.__dataclass_fields__])
+
+
+def self_check_lines(check: pd.DataFrame) -> list[str]:
+    """The self-check section of the report: false alarms per mode, and which."""
+    if check.empty:
+        return ["", f"Self-check of the rule: needs at least {2 * MIN_HALF} seeds per mode."]
+    out = [
+        "",
+        "Self-check of the rule (each mode against itself: median of the first half of the",
+        "seeds against the IQR of the second half; the same method on both sides, so every",
+        "'outside' is a false alarm of the rule at this seed count):",
+        "",
+        "| mode | candidate seeds | reference seeds | comparisons | outside | which (first "
+        f"{SHOWN}; all in fast_vs_paper_self_check.csv) |",
+        "|---|---|---|---|---|---|",
+    ]
+    for mode in [m for m in MODES if m in set(check["mode"])]:
+        group = check[check["mode"] == mode]
+        counted = group[group["status"] != "n/a"]
+        failed = counted[counted["status"] != "inside"]
+        names = [f"{r.surface}/h={r.horizon}/{r.metric}" for r in failed.itertuples()]
+        which = ", ".join(names[:SHOWN]) + (
+            f" and {len(names) - SHOWN} more" * (len(names) > SHOWN)
+        )
+        out.append(
+            f"| {mode} | {group['candidate_seeds'].iloc[0]} | {group['reference_seeds'].iloc[0]} "
+            f"| {len(counted)} | {len(failed)} | {which or '—'} |"
+        )
     return out
 
 
@@ -340,9 +437,10 @@ def markdown(
     metrics: pd.DataFrame,
     line: str,
     paths: pd.DataFrame | None = None,
+    check: pd.DataFrame | None = None,
 ) -> str:
     """The report: one table row per comparison, convergence rates, path agreement,
-    then the verdict."""
+    the rule's self-check, then the verdict."""
     out = [
         "# fast vs paper fit mode",
         "",
@@ -381,6 +479,8 @@ def markdown(
             )
     if paths is not None and not paths.empty:
         out += agreement_lines(paths)
+    if check is not None:
+        out += self_check_lines(check)
     out += ["", paired_summary(comparisons), "", line, ""]
     return "\n".join(out)
 
@@ -388,14 +488,18 @@ def markdown(
 def run(
     index: pd.DataFrame, out_dir: Path, facts: FactsLookup, min_settled: int = MIN_SETTLED
 ) -> tuple[bool, list[Comparison]]:
-    """Compare the indexed traces, write ``fast_vs_paper.md`` and ``.csv``, return the verdict."""
+    """Compare the indexed traces, write ``fast_vs_paper.md``, ``.csv`` and the self-check
+    ``fast_vs_paper_self_check.csv``; return the verdict."""
     metrics = metrics_of(paired(index), facts, min_settled)
     comparisons = compare(metrics)
     ok, line = verdict(comparisons)
+    check = self_check(metrics)
     out_dir.mkdir(parents=True, exist_ok=True)
     comparison_table(comparisons).to_csv(out_dir / "fast_vs_paper.csv", index=False)
+    check.to_csv(out_dir / "fast_vs_paper_self_check.csv", index=False)
     paths = path_agreement(index)
-    (out_dir / "fast_vs_paper.md").write_text(markdown(comparisons, metrics, line, paths))
+    report = markdown(comparisons, metrics, line, paths, check)
+    (out_dir / "fast_vs_paper.md").write_text(report)
     return ok, comparisons
 
 
