@@ -6,7 +6,10 @@ Small and quick on purpose (tiny grids, a few Adam steps); no timing assertions.
 from __future__ import annotations
 
 import math
+import subprocess
+import sys
 from collections.abc import Callable
+from dataclasses import asdict
 from pathlib import Path
 
 import gpytorch
@@ -301,3 +304,33 @@ def test_speed_equivalence_check_detects_a_different_path(traces: dict[str, pd.D
     moved = paper.copy()
     moved.loc[moved.index[3], "cell"] = -1
     assert speed.equivalence(paper, moved)["parts_at_sample"] == 4.0
+
+
+def test_import_seconds_sums_self_time_per_top_level_package() -> None:
+    log = "\n".join(
+        [
+            "import time: self [us] | cumulative | imported package",
+            "import time:       200 |        200 |     torch._C",
+            "import time:      1000 |       1300 |   torch",
+            "import time:        50 |         50 | json",
+            "gpal: a line that is not an import",
+        ]
+    )
+    assert speed.import_seconds(log) == pytest.approx({"torch": 0.0012, "json": 0.00005})
+    real = subprocess.run(
+        [sys.executable, "-X", "importtime", "-c", "import json"],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    assert speed.import_seconds(real.stderr)["json"] > 0
+
+
+def test_startup_section_splits_the_fast_process_time() -> None:
+    fast = speed.TrialRun("parabola", "gpal", "3", 0, "fast", 10, 2, 3.0, 1.0, 0.9, 0.8, 300.0)
+    imports = {f"pkg{i}": 0.1 for i in range(8)}
+    lines = speed.startup_lines({"runs": [asdict(fast)], "imports": imports})
+    text = "\n".join(lines)
+    assert "trial loop 1.00 s + 2.00 s outside the loop" in text
+    assert "0.80 s in all; the remaining 1.20 s" in text
+    assert "| pkg0 | 0.100 |" in text and "| 2 other packages | 0.200 |" in text

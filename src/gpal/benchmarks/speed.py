@@ -16,7 +16,9 @@ those of a real job: the peak RSS comes from ``os.wait4``, i.e. the kernel's
 (e) an equivalence check of the fast mode's machinery: the same parabola trial in fast
     mode with ``dense_until`` beyond the budget, i.e. refitting at every sample like
     paper mode but through the closed-form gradient and the exact posterior update; its
-    path must be the paper path and its RMSE curve the paper curve (to rounding).
+    path must be the paper path and its RMSE curve the paper curve (to rounding);
+(f) where the fast trial's process time goes outside its loop: the same trial once more
+    under ``python -X importtime``, its import time summed per top-level package.
 
 Writes ``speed.md`` and ``speed.json`` (and ``speed_townsend_steps.png``) into
 ``--out-dir``. Usage::
@@ -76,6 +78,53 @@ class TrialRun:
         return self.trial_seconds / max(self.samples, 1)
 
 
+def trial_command(
+    surface: str,
+    strategy: str,
+    horizon: str,
+    seed: int,
+    fit: str,
+    out: Path,
+    settings: dict | None = None,
+    python_flags: Sequence[str] = (),
+) -> list[str]:
+    """The ``gpal trial`` command line a Snakemake job runs, for this interpreter."""
+    command = [
+        sys.executable, *python_flags, "-m", "gpal.cli", "trial", "--surface", surface,
+        "--strategy", strategy, "--horizon", horizon, "--seed", str(seed),
+        "--fit", fit, "--out", str(out),
+    ]  # fmt: skip
+    if settings:
+        command += ["--settings-json", json.dumps(settings)]
+    return command
+
+
+def import_seconds(importtime_log: str) -> dict[str, float]:
+    """Seconds spent importing each top-level package, from ``python -X importtime`` output
+    (the self time of every module, summed by the first part of its dotted name)."""
+    totals: dict[str, float] = {}
+    for line in importtime_log.splitlines():
+        if not line.startswith("import time:"):
+            continue
+        fields = line[len("import time:") :].split("|")
+        if len(fields) != 3 or not fields[0].strip().isdigit():
+            continue  # the header line
+        package = fields[2].strip().split(".")[0]
+        totals[package] = totals.get(package, 0.0) + int(fields[0]) / 1e6
+    return dict(sorted(totals.items(), key=lambda item: -item[1]))
+
+
+def import_profile(surface: str, horizon: str, seed: int, fit: str, out: Path) -> dict[str, float]:
+    """(f): the import time per package of one ``gpal trial`` run under ``-X importtime``."""
+    command = trial_command(
+        surface, "gpal", horizon, seed, fit, out, python_flags=("-X", "importtime")
+    )
+    child = subprocess.run(command, capture_output=True, text=True, check=False)
+    if child.returncode != 0:
+        raise RuntimeError(f"{' '.join(command)} failed: {child.stderr.strip()[-500:]}")
+    return import_seconds(child.stderr)
+
+
 def run_trial_job(
     surface: str,
     strategy: str,
@@ -88,13 +137,7 @@ def run_trial_job(
 ) -> tuple[TrialRun, pd.DataFrame]:
     """Run one trial as a child process and measure it (wall clock and ``ru_maxrss``);
     ``settings`` go to ``--settings-json``, ``label`` names the fit in the report."""
-    command = [
-        sys.executable, "-m", "gpal.cli", "trial", "--surface", surface,
-        "--strategy", strategy, "--horizon", horizon, "--seed", str(seed),
-        "--fit", fit, "--out", str(out),
-    ]  # fmt: skip
-    if settings:
-        command += ["--settings-json", json.dumps(settings)]
+    command = trial_command(surface, strategy, horizon, seed, fit, out, settings)
     started = time.perf_counter()
     child = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     assert child.stderr is not None
@@ -303,6 +346,7 @@ def markdown(report: dict, table: pd.DataFrame) -> str:
             f"{every['parts_at_sample']:.0f} (trial loop {every['speedup_trial_loop']:.1f}x "
             "faster)."
         )
+    out += startup_lines(report)
     out += [
         "",
         "## Time per step, townsend fast (c)",
@@ -313,6 +357,36 @@ def markdown(report: dict, table: pd.DataFrame) -> str:
         "",
     ]
     return "\n".join(out)
+
+
+#: Packages named one by one in section (f); the rest are summed.
+SHOWN_PACKAGES = 6
+
+
+def startup_lines(report: dict) -> list[str]:
+    """Section (f): the fast trial's time outside its loop, and the imports within it."""
+    fast = next(TrialRun(**r) for r in report["runs"] if r["fit"] == "fast")
+    imports = report["imports"]
+    outside = fast.wall_seconds - fast.trial_seconds
+    total = sum(imports.values())
+    named = list(imports.items())[:SHOWN_PACKAGES]
+    rest = total - sum(seconds for _, seconds in named)
+    out = [
+        "",
+        "## Where the fast trial's process time goes (f)",
+        "",
+        f"Process wall {fast.wall_seconds:.2f} s = trial loop {fast.trial_seconds:.2f} s "
+        f"+ {outside:.2f} s outside the loop. Imports, from a second run of the same trial "
+        f"under `python -X importtime` (self time per module, summed per package): "
+        f"{total:.2f} s in all; the remaining {outside - total:.2f} s are the interpreter, "
+        "model construction, reading the surface and writing the trace.",
+        "",
+        "| package | import s |",
+        "|---|---|",
+    ]
+    out += [f"| {package} | {seconds:.3f} |" for package, seconds in named]
+    out.append(f"| {len(imports) - len(named)} other packages | {rest:.3f} |")
+    return out
 
 
 def markdown_table(table: pd.DataFrame) -> str:
@@ -343,6 +417,7 @@ def run(out_dir: Path, grid_seconds: Path | None, seed: int = 0) -> dict:
             settings=EVERY_STEP, label=EVERY_STEP_LABEL,
         )  # fmt: skip
         town, trace = run_trial_job("townsend", "gpal", "3", seed, "fast", work / "town.parquet")
+        imports = import_profile("parabola", "3", seed, "fast", work / "imports.parquet")
     runs = [paper, fast, every, town]
     table = step_table(trace)
     plot_steps(trace, out_dir / "speed_townsend_steps.png")
@@ -359,6 +434,7 @@ def run(out_dir: Path, grid_seconds: Path | None, seed: int = 0) -> dict:
             "townsend_steps": table.to_dict(orient="records"),
             "targets": targets(paper, fast, town, runs),
             "grid": read_grid_seconds(grid_seconds),
+            "imports": imports,
         }
     )
     (out_dir / "speed.json").write_text(json.dumps(report, indent=2, default=float) + "\n")
