@@ -78,25 +78,29 @@ class TrialRun:
         return self.trial_seconds / max(self.samples, 1)
 
 
-def trial_command(
-    surface: str,
-    strategy: str,
-    horizon: str,
-    seed: int,
-    fit: str,
-    out: Path,
-    settings: dict | None = None,
-    python_flags: Sequence[str] = (),
-) -> list[str]:
-    """The ``gpal trial`` command line a Snakemake job runs, for this interpreter."""
-    command = [
-        sys.executable, *python_flags, "-m", "gpal.cli", "trial", "--surface", surface,
-        "--strategy", strategy, "--horizon", horizon, "--seed", str(seed),
-        "--fit", fit, "--out", str(out),
-    ]  # fmt: skip
-    if settings:
-        command += ["--settings-json", json.dumps(settings)]
-    return command
+@dataclass(frozen=True)
+class TrialJob:
+    """One benchmark trial: the ``gpal trial`` a Snakemake job runs (gpal strategy).
+
+    ``settings`` go to ``--settings-json``; ``label`` names the fit in the report."""
+
+    surface: str
+    horizon: str
+    fit: str
+    seed: int = 0
+    settings: dict | None = None
+    label: str | None = None
+
+    def command(self, out: Path, python_flags: Sequence[str] = ()) -> list[str]:
+        """The command line, for this interpreter (``python_flags`` go before ``-m``)."""
+        command = [
+            sys.executable, *python_flags, "-m", "gpal.cli", "trial", "--surface", self.surface,
+            "--strategy", "gpal", "--horizon", self.horizon, "--seed", str(self.seed),
+            "--fit", self.fit, "--out", str(out),
+        ]  # fmt: skip
+        if self.settings:
+            command += ["--settings-json", json.dumps(self.settings)]
+        return command
 
 
 def import_seconds(importtime_log: str) -> dict[str, float]:
@@ -114,30 +118,18 @@ def import_seconds(importtime_log: str) -> dict[str, float]:
     return dict(sorted(totals.items(), key=lambda item: -item[1]))
 
 
-def import_profile(surface: str, horizon: str, seed: int, fit: str, out: Path) -> dict[str, float]:
-    """(f): the import time per package of one ``gpal trial`` run under ``-X importtime``."""
-    command = trial_command(
-        surface, "gpal", horizon, seed, fit, out, python_flags=("-X", "importtime")
-    )
+def import_profile(job: TrialJob, out: Path) -> dict[str, float]:
+    """(f): the import time per package of one run of ``job`` under ``-X importtime``."""
+    command = job.command(out, python_flags=("-X", "importtime"))
     child = subprocess.run(command, capture_output=True, text=True, check=False)
     if child.returncode != 0:
         raise RuntimeError(f"{' '.join(command)} failed: {child.stderr.strip()[-500:]}")
     return import_seconds(child.stderr)
 
 
-def run_trial_job(
-    surface: str,
-    strategy: str,
-    horizon: str,
-    seed: int,
-    fit: str,
-    out: Path,
-    settings: dict | None = None,
-    label: str | None = None,
-) -> tuple[TrialRun, pd.DataFrame]:
-    """Run one trial as a child process and measure it (wall clock and ``ru_maxrss``);
-    ``settings`` go to ``--settings-json``, ``label`` names the fit in the report."""
-    command = trial_command(surface, strategy, horizon, seed, fit, out, settings)
+def run_trial_job(job: TrialJob, out: Path) -> tuple[TrialRun, pd.DataFrame]:
+    """Run one trial as a child process and measure it (wall clock and ``ru_maxrss``)."""
+    command = job.command(out)
     started = time.perf_counter()
     child = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     assert child.stderr is not None
@@ -152,11 +144,11 @@ def run_trial_job(
     trace = read_trace(out)
     refit = trace["refit"].fillna(False).astype(bool)
     run = TrialRun(
-        surface=surface,
-        strategy=strategy,
-        horizon=horizon,
-        seed=seed,
-        fit=label or fit,
+        surface=job.surface,
+        strategy="gpal",
+        horizon=job.horizon,
+        seed=job.seed,
+        fit=job.label or job.fit,
         samples=len(trace),
         refits=int(refit.sum()),
         wall_seconds=wall,
@@ -408,16 +400,15 @@ def run(out_dir: Path, grid_seconds: Path | None, seed: int = 0) -> dict:
     report: dict[str, object] = {"environment": environment()}
     with tempfile.TemporaryDirectory(prefix="gpal-speed-") as tmp:
         work = Path(tmp)
+        parabola_fast = TrialJob("parabola", "3", "fast", seed)
         paper, paper_trace = run_trial_job(
-            "parabola", "gpal", "3", seed, "paper", work / "paper.parquet"
+            TrialJob("parabola", "3", "paper", seed), work / "paper.parquet"
         )
-        fast, _ = run_trial_job("parabola", "gpal", "3", seed, "fast", work / "fast.parquet")
-        every, every_trace = run_trial_job(
-            "parabola", "gpal", "3", seed, "fast", work / "every.parquet",
-            settings=EVERY_STEP, label=EVERY_STEP_LABEL,
-        )  # fmt: skip
-        town, trace = run_trial_job("townsend", "gpal", "3", seed, "fast", work / "town.parquet")
-        imports = import_profile("parabola", "3", seed, "fast", work / "imports.parquet")
+        fast, _ = run_trial_job(parabola_fast, work / "fast.parquet")
+        every_step = TrialJob("parabola", "3", "fast", seed, EVERY_STEP, EVERY_STEP_LABEL)
+        every, every_trace = run_trial_job(every_step, work / "every.parquet")
+        town, trace = run_trial_job(TrialJob("townsend", "3", "fast", seed), work / "town.parquet")
+        imports = import_profile(parabola_fast, work / "imports.parquet")
     runs = [paper, fast, every, town]
     table = step_table(trace)
     plot_steps(trace, out_dir / "speed_townsend_steps.png")
