@@ -334,3 +334,15 @@ def test_startup_section_splits_the_fast_process_time() -> None:
     assert "trial loop 1.00 s + 2.00 s outside the loop" in text
     assert "0.80 s in all; the remaining 1.20 s" in text
     assert "| pkg0 | 0.100 |" in text and "| 2 other packages | 0.200 |" in text
+
+
+def test_grid_section_reports_the_measured_time_and_its_notes(tmp_path: Path) -> None:
+    record = tmp_path / "grid_seconds.txt"
+    record.write_text('{"seconds": 612.34, "fit_mode": "fast", "commit": "abc123"}')
+    text = "\n".join(speed.grid_lines(speed.read_grid_seconds(record)))
+    assert f"612.3 s (fit_mode fast, commit abc123) (from `{record}`)" in text
+    record.write_text("653.8\n")  # a bare number, as `/usr/bin/time -f %e` writes it
+    assert f"653.8 s (from `{record}`)" in "\n".join(
+        speed.grid_lines(speed.read_grid_seconds(record))
+    )
+    assert "Not measured" in "\n".join(speed.grid_lines(None))

@@ -41,8 +41,9 @@ metrics:
 
 # Validation of the fast fit mode against paper mode (target `fast_vs_paper`):
 # the same gpal trials in both modes; fast becomes the default only if its medians lie
-# inside paper mode's interquartile ranges.
+# inside paper mode's interquartile ranges. 12 seeds: the report also checks the rule on
+# each mode against itself, 6 seeds against 6 (the issue's minimum design).
 validation:
   surfaces: [parabola, parabola_noisy, lunar_3km, lunar_6km]
   horizons: ["1", "3", "global"]
-  seeds: 6
+  seeds: 12

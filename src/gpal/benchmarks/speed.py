@@ -221,7 +221,8 @@ def plot_steps(trace: pd.DataFrame, path: Path) -> None:
 
 
 def read_grid_seconds(path: Path | None) -> dict[str, object] | None:
-    """The pipeline's measured full-grid wall time: JSON with ``seconds``, or a number."""
+    """The pipeline's measured full-grid wall time: JSON with ``seconds`` (and any notes,
+    e.g. ``fit_mode`` and ``commit``, which the report prints beside it), or a number."""
     if path is None:
         return None
     text = Path(path).read_text().strip()
@@ -286,6 +287,23 @@ def _target(value: float, op: str, bound: float) -> dict[str, object]:
     return {"value": value, "target": f"{op} {bound:g}", "met": bool(met)}
 
 
+def grid_lines(grid: dict[str, object] | None) -> list[str]:
+    """Section (b): the full-grid wall time the pipeline measured, if it passed one."""
+    out = ["", "## Full grid (b)", ""]
+    if grid is None:
+        out.append(
+            "Not measured by this benchmark: the pipeline measures the full-grid wall time "
+            "and passes it with `--grid-seconds FILE`."
+        )
+        return out
+    about = ", ".join(f"{k} {v}" for k, v in grid.items() if k not in ("seconds", "source"))
+    out.append(
+        f"Measured by the pipeline: {float(grid['seconds']):.1f} s"  # type: ignore[arg-type]
+        f"{f' ({about})' if about else ''} (from `{grid['source']}`)."
+    )
+    return out
+
+
 def markdown(report: dict, table: pd.DataFrame) -> str:
     """speed.md: the measured numbers, the targets, the time-per-step table."""
     runs = [TrialRun(**r) for r in report["runs"]]
@@ -315,15 +333,7 @@ def markdown(report: dict, table: pd.DataFrame) -> str:
     out += ["", "## Targets", "", "| target | measured | bound | met |", "|---|---|---|---|"]
     for name, t in report["targets"].items():
         out.append(f"| {name} | {t['value']:.3g} | {t['target']} | {'yes' if t['met'] else 'NO'} |")
-    grid = report["grid"]
-    out += ["", "## Full grid (b)", ""]
-    if grid is None:
-        out.append(
-            "Not measured by this benchmark: the pipeline measures the full-grid wall time "
-            "and passes it with `--grid-seconds FILE`."
-        )
-    else:
-        out.append(f"Measured by the pipeline: {grid['seconds']:.1f} s (from `{grid['source']}`).")
+    out += grid_lines(report["grid"])
     every = report["every_step"]
     out += ["", "## Fast mode refitting at every step vs paper mode (e)", ""]
     if every["same_path"]:
