@@ -245,7 +245,7 @@ def adam_fit(
     Adam acts element-wise, so one vector of the five raw parameters gives exactly the
     update the paper's optimiser applies to GPyTorch's four parameter tensors. Nothing
     here needs autograd, so it runs in inference mode: the same kernels, bit for bit,
-    with less dispatch overhead per operation (about 20 % of a refit at n <= 100).
+    with less dispatch overhead per operation, which is what a refit at small n is made of.
     """
     beta1, beta2 = ADAM_BETAS
     raw = raw0.clone()
