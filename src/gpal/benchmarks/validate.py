@@ -326,7 +326,8 @@ def self_check(metrics: pd.DataFrame) -> pd.DataFrame:
     """The acceptance rule applied to each mode against itself.
 
     For every (mode, surface, horizon, metric): the median over the first half of the
-    seeds (sorted) against the IQR of the second half, the design of the verdict with
+    seeds (sorted; with an odd count the last seed is left out) against the IQR of the
+    second half, over the paired trials the verdict uses: the design of the verdict with
     the same method on both sides. Every "outside" is therefore a false alarm, and their
     share calibrates the verdict: a rule that rejects a mode against itself at this seed
     count cannot tell fast from paper. Groups with fewer than :data:`MIN_HALF` seeds per
