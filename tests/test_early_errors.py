@@ -17,6 +17,10 @@ TRIAL = ["trial", "--surface", "parabola", "--strategy", "gpal", "--seed", "0"]
 CLI_CASES = {
     "horizon with a leading zero": (["--horizon", "03"], ["'03'", "leading zeros"]),
     "horizon with a sign": (["--horizon", "+3"], ["'+3'", "without sign"]),
+    "horizon the strategy does not declare": (
+        ["--horizon", "2"],
+        ["horizon 2 is not a horizon of gpal", "declared horizons 1, 3, global"],
+    ),
     "seed beyond the trace's int64": (
         ["--horizon", "3", "--seed", str(2**63)],
         ["64-bit", "< 2^63"],
@@ -70,6 +74,14 @@ CONFIG_CASES = {
     "global horizon for a coverage strategy": (
         'strategies:\n  spiral: {horizons: ["global"], seeds: 1}\n',
         ["strategies.spiral.horizons", "'global' is not a horizon of spiral"],
+    ),
+    "a horizon the strategy does not declare": (
+        'strategies:\n  gpal: {horizons: ["1", "2"], seeds: 1}\n',
+        ["strategies.gpal.horizons: '2' is not a horizon of gpal", "declared horizons 1, 3"],
+    ),
+    "a validation horizon gpal does not declare": (
+        'validation:\n  horizons: ["5"]\n',
+        ["validation.horizons: '5' is not a horizon of gpal"],
     ),
     "n0 at the budget": (
         "trial:\n  n0: 221\n",  # the parabola's budget: ceil(0.5 x 441)

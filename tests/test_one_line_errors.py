@@ -83,7 +83,7 @@ PLUGINS = {
     "syntax error": ("def broken(:\n", "has a syntax error (line 1"),
     "duplicate name": (
         "from gpal.strategies import SciencePolicy, register\n\n\n"
-        '@register("spiral", horizons=("2",), allows_global=False)\n'
+        '@register("spiral", horizons=("2",))\n'
         "class Again(SciencePolicy):\n    pass\n",
         "strategy 'spiral' is registered twice",
     ),

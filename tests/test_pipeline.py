@@ -143,7 +143,7 @@ TOY_POLICY = '''
 from gpal.strategies import SciencePolicy, StepView, register
 
 
-@register("toy", horizons=("2",), allows_global=False)
+@register("toy", horizons=("2",))
 class LowestIndexFirst(SciencePolicy):
     """Go to the unvisited cell of lowest index within the horizon, else the nearest one."""
 

@@ -27,14 +27,15 @@ from gpal.storage import write_surface, write_trace
 
 @pytest.fixture(scope="module")
 def database(tmp_path_factory: pytest.TempPathFactory, make_surface) -> Path:
-    """A database of two short gpal trials, horizons 2 and 10 (text order would swap them)."""
+    """A database of two short gpal_jump trials, horizons 2 and 10 (text order would swap
+    them; gpal_jump declares both)."""
     root = tmp_path_factory.mktemp("db")
     surface = make_surface(5)
     surface_file = root / "surfaces" / "tiny.parquet"
     write_surface(surface, surface_file)
     traces = []
     for horizon in ("10", "2"):
-        config = TrialConfig("tiny", "gpal", horizon, seed=1, n0=3, fit=CHEAP_FIT)
+        config = TrialConfig("tiny", "gpal_jump", horizon, seed=1, n0=3, fit=CHEAP_FIT)
         trace = run_trial(surface, config)
         path = root / "traces" / f"horizon={horizon}.parquet"
         meta = {**config.as_dict(), "surface_info": surface.describe()}

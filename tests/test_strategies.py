@@ -171,12 +171,12 @@ def test_registry_refuses_duplicates() -> None:
             return None
 
     try:
-        register("test_dummy_strategy", horizons=("1",), allows_global=False)(Dummy)
+        register("test_dummy_strategy", horizons=("1",))(Dummy)
         assert REGISTRY["test_dummy_strategy"].factory is Dummy
         with pytest.raises(StrategyError, match="registered twice"):
-            register("test_dummy_strategy", horizons=("1",), allows_global=False)(Dummy)
+            register("test_dummy_strategy", horizons=("1",))(Dummy)
         with pytest.raises(StrategyError, match="registered twice"):
-            register("gpal", horizons=("1",), allows_global=True)(Dummy)
+            register("gpal", horizons=("1",))(Dummy)
         assert REGISTRY["gpal"].factory is before["gpal"].factory
     finally:
         REGISTRY.pop("test_dummy_strategy", None)
@@ -234,6 +234,29 @@ def test_parse_horizon_rejects(strategy: str, text: str) -> None:
     assert strategy in message
     assert "positive integer" in message
     assert ("or 'global'" in message) == REGISTRY[strategy].allows_global
+
+
+@pytest.mark.parametrize("strategy", sorted(REGISTRY))
+def test_parse_horizon_accepts_exactly_the_declared_horizons(strategy: str) -> None:
+    """Every declared horizon parses; a well-formed one it does not declare is refused."""
+    declared = REGISTRY[strategy].horizons
+    for text in declared:
+        assert parse_horizon(strategy, text) == (None if text == "global" else int(text))
+    whole = [int(h) for h in declared if h != "global"]
+    undeclared = [str(max(whole, default=0) + 1)] + ([] if "global" in declared else ["global"])
+    for text in undeclared:
+        with pytest.raises(StrategyError) as err:
+            parse_horizon(strategy, text)
+        assert "\n" not in str(err.value) and strategy in str(err.value)
+        for listed in declared:
+            assert listed in str(err.value)
+
+
+def test_register_refuses_malformed_or_repeated_horizons() -> None:
+    for horizons in ((), ("03",), ("1", "1"), ("-2",), ("all",)):
+        with pytest.raises(StrategyError, match="declares horizons"):
+            register("test_bad_horizons", horizons=horizons)
+    assert "test_bad_horizons" not in REGISTRY
 
 
 # --- StepView helpers ----------------------------------------------------------------

@@ -32,6 +32,19 @@ def validate_config(config, surface_names):
 MAX_TRIALS = 100_000
 
 
+def check_declared_horizons(where, strategy, horizons):
+    """Every horizon the config lists for ``strategy`` is one the strategy declares in its
+    ``@register`` (the trials would refuse it); else one line, then exit 1."""
+    from gpal.strategies import REGISTRY, declared_horizons
+
+    for horizon in horizons:
+        if horizon not in REGISTRY[strategy].horizons:
+            raise SystemExit(
+                f"config: {where}: {horizon!r} is not a horizon of {strategy}: use its "
+                f"declared horizons {declared_horizons(strategy)}"
+            )
+
+
 def check_plan(config):
     """Checks that need two fields, made before the DAG is built: a horizon the strategy
     does not take, an initial walk as long as the budget, no trial at all, or more trials
@@ -46,11 +59,7 @@ def check_plan(config):
         info = REGISTRY.get(name)  # plugin strategies register when their trials run
         if info is None or entry["seeds"] == 0:
             continue
-        if "global" in entry["horizons"] and not info.allows_global:
-            raise SystemExit(
-                f"config: strategies.{name}.horizons: 'global' is not a horizon of {name} "
-                "(a coverage pattern has a finite step): use positive integers of cells"
-            )
+        check_declared_horizons(f"strategies.{name}.horizons", name, entry["horizons"])
         if not getattr(info.factory, "science_driven", False):
             continue
         for surface in config["surfaces"]:
@@ -60,6 +69,11 @@ def check_plan(config):
                     f"config: trial.n0 = {n0} is not below the budget of {budget} samples on "
                     f"{surface} (budget_fraction {fraction}): lower n0 or raise budget_fraction"
                 )
+    if "validation" in config:
+        spec = config["validation"]
+        check_declared_horizons("validation.horizons", "gpal", spec["horizons"])
+        if spec.get("shadow"):
+            check_declared_horizons("validation.shadow.horizons", "gpal", spec["shadow"]["horizons"])
     if trials == 0:
         raise SystemExit(
             "config: no trial left (every strategy has seeds: 0 or no surface is listed): "

@@ -93,49 +93,75 @@ class SciencePolicy:
 
 @dataclass(frozen=True)
 class StrategyInfo:
-    """A registered strategy: how to build it and which horizons it accepts."""
+    """A registered strategy: how to build it and the horizons it declares.
+
+    The declared horizons are the only ones it runs with: :func:`parse_horizon` (hence
+    ``gpal trial``) and the workflow's config check refuse any other."""
 
     name: str
     factory: Callable[[Grid, Horizon], Strategy]
-    horizons: Sequence[str]  # the paper's horizons, as strings
-    allows_global: bool
+    horizons: tuple[str, ...]  # canonical texts: "1", "10", "global"
     doc: str
+
+    @property
+    def allows_global(self) -> bool:
+        """Whether ``global`` (every cell) is among the declared horizons."""
+        return "global" in self.horizons
 
 
 REGISTRY: dict[str, StrategyInfo] = {}
-
-
-def register(name: str, horizons: Sequence[str], allows_global: bool) -> Callable[[type], type]:
-    """Class decorator: add a strategy under ``name`` (duplicates are refused)."""
-
-    def decorate(cls: type) -> type:
-        if name in REGISTRY:
-            raise StrategyError(f"strategy {name!r} is registered twice; pick another name")
-        cls.name = name
-        REGISTRY[name] = StrategyInfo(name, cls, tuple(horizons), allows_global, cls.__doc__ or "")
-        return cls
-
-    return decorate
-
 
 #: A horizon as text: digits without sign, spaces or leading zeros (trace paths use it).
 CANONICAL_HORIZON = re.compile(r"[1-9][0-9]*")
 
 
+def register(name: str, horizons: Sequence[str]) -> Callable[[type], type]:
+    """Class decorator: add a strategy under ``name`` with the horizons it runs with
+    (canonical texts, e.g. ``("1", "3", "global")``); duplicates and malformed or
+    repeated horizons are refused."""
+    declared = tuple(str(h) for h in horizons)
+    malformed = [h for h in declared if h != "global" and not CANONICAL_HORIZON.fullmatch(h)]
+    if not declared or malformed or len(set(declared)) != len(declared):
+        raise StrategyError(
+            f"strategy {name!r} declares horizons {list(declared)}: declare at least one, each "
+            "once, as digits without sign or leading zeros, or 'global'"
+        )
+
+    def decorate(cls: type) -> type:
+        if name in REGISTRY:
+            raise StrategyError(f"strategy {name!r} is registered twice; pick another name")
+        cls.name = name
+        REGISTRY[name] = StrategyInfo(name, cls, declared, cls.__doc__ or "")
+        return cls
+
+    return decorate
+
+
+def declared_horizons(strategy: str) -> str:
+    """The horizons a strategy declares, for messages: '1, 3, global'."""
+    return ", ".join(get_info(strategy).horizons)
+
+
 def parse_horizon(strategy: str, text: str | int) -> Horizon:
-    """Validate a horizon for a strategy: a positive integer of cells, or ``global``.
+    """Validate a horizon for a strategy: one it declares, a positive integer of cells or
+    ``global``.
 
     Only the canonical spelling is accepted ("3", not "03", "+3" or " 3"): the horizon
     names trace files and database keys, so two spellings would be two trials."""
     info = get_info(strategy)
-    allowed = "a positive integer" + (" or 'global'" if info.allows_global else "")
+    kinds = ["a positive integer"] if info.horizons != ("global",) else []
+    kinds += ["'global'"] if info.allows_global else []
+    allowed = f"{' or '.join(kinds)} (declared: {declared_horizons(strategy)})"
     text = str(text)
-    if text == "global":
-        if not info.allows_global:
-            raise StrategyError(f"horizon 'global' is not valid for {strategy}: use {allowed}")
-        return None
-    if CANONICAL_HORIZON.fullmatch(text):
-        return int(text)
+    if text == "global" and not info.allows_global:
+        raise StrategyError(f"horizon 'global' is not valid for {strategy}: use {allowed}")
+    if text == "global" or CANONICAL_HORIZON.fullmatch(text):
+        if text not in info.horizons:
+            raise StrategyError(
+                f"horizon {text} is not a horizon of {strategy}: use one of its declared "
+                f"horizons {declared_horizons(strategy)}"
+            )
+        return None if text == "global" else int(text)
     try:
         value = int(text)
     except ValueError:

@@ -7,7 +7,7 @@ from gpal.strategies.base import register
 from gpal.strategies.blind import WaypointPath, boustrophedon_waypoints
 
 
-@register("boustrophedon", horizons=("1", "2", "5", "10"), allows_global=False)
+@register("boustrophedon", horizons=("1", "2", "5", "10"))
 class Boustrophedon(WaypointPath):
     """Lanes along x2, h cells apart, waypoints h apart, alternating, from the (min, min) corner."""
 

@@ -7,7 +7,7 @@ import numpy as np
 from gpal.strategies.base import SciencePolicy, StepView, register
 
 
-@register("gpal", horizons=("1", "3", "global"), allows_global=True)
+@register("gpal", horizons=("1", "3", "global"))
 class VarianceSeekingStep(SciencePolicy):
     """r_Vmax = argmax_{unvisited r in horizon} Var[f(r)]; move ONE step toward it.
 

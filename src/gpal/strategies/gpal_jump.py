@@ -5,7 +5,7 @@ from __future__ import annotations
 from gpal.strategies.base import SciencePolicy, StepView, register
 
 
-@register("gpal_jump", horizons=("1", "2", "3", "5", "7", "10", "global"), allows_global=True)
+@register("gpal_jump", horizons=("1", "2", "3", "5", "7", "10", "global"))
 class VarianceSeekingJump(SciencePolicy):
     """a = argmax_{unvisited r in horizon} Var[f(r)], else the nearest unvisited cell.
 

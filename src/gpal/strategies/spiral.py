@@ -7,7 +7,7 @@ from gpal.strategies.base import register
 from gpal.strategies.blind import WaypointPath, spiral_waypoints
 
 
-@register("spiral", horizons=("1", "2", "4"), allows_global=False)
+@register("spiral", horizons=("1", "2", "4"))
 class Spiral(WaypointPath):
     """Square spiral from the grid centre outward, rings and waypoints h cells apart."""
 
