@@ -83,6 +83,14 @@ CONFIG_CASES = {
         'validation:\n  horizons: ["5"]\n',
         ["validation.horizons: '5' is not a horizon of gpal"],
     ),
+    "a surface budget beyond its cells": (
+        "surface_budgets: {parabola: 500}\n",
+        ["surface_budgets.parabola = 500 exceeds the 441 cells of parabola"],
+    ),
+    "n0 at a surface budget": (
+        "surface_budgets: {lunar_3km: 10}\n",
+        ["trial.n0 = 10 is not below the budget of 10 samples on lunar_3km", "surface_budgets"],
+    ),
     "n0 at the budget": (
         "trial:\n  n0: 221\n",  # the parabola's budget: ceil(0.5 x 441)
         ["trial.n0 = 221", "budget of 221 samples on parabola"],

@@ -51,6 +51,20 @@ def test_budget_is_ceil_of_fraction_times_cells(surface7: Surface) -> None:
     assert len(_run(surface7, "gpal_jump", budget_fraction=0.2)) == 10  # ceil(9.8)
 
 
+def test_budget_samples_fixes_the_budget_whatever_the_fraction(surface7: Surface) -> None:
+    assert len(_run(surface7, "gpal_jump", budget_fraction=0.9, budget_samples=12)) == 12
+    assert len(_run(surface7, "spiral", "1", budget_samples=7)) == 7
+    config = TrialConfig("s", "gpal", "1", 0, budget_fraction=0.5, budget_samples=109)
+    assert budget(config, 441) == 109
+
+
+def test_budget_samples_beyond_the_cells_or_below_n0_is_refused(surface7: Surface) -> None:
+    with pytest.raises(TrialConfigError, match="budget_samples 50 exceeds the 49 cells"):
+        run_trial(surface7, TrialConfig("tiny", "gpal", "1", 0, budget_samples=50))
+    with pytest.raises(TrialConfigError, match="n0 = 10 exceeds .* \\(budget_samples 8\\)"):
+        run_trial(surface7, TrialConfig("tiny", "gpal", "1", 0, budget_samples=8))
+
+
 @pytest.mark.parametrize(
     ("fraction", "cells", "expected"),
     [
@@ -177,6 +191,8 @@ def test_noiseless_surface_observes_the_truth(make_surface: Factory) -> None:
         ({"fit": FitSettings(mode="slow")}, TrialConfigError, "paper or fast"),
         ({"budget_fraction": "half"}, TrialConfigError, "budget_fraction"),
         ({"n0": 2.5}, TrialConfigError, "n0"),
+        ({"budget_samples": 0}, TrialConfigError, "budget_samples 0 is not a positive"),
+        ({"budget_samples": 10.5}, TrialConfigError, "budget_samples"),
         ({"seed": "1"}, TrialConfigError, "seed"),
         ({"fit": FitSettings(iterations="5")}, TrialConfigError, "iterations"),  # type: ignore[arg-type]
     ],

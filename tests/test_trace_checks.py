@@ -272,7 +272,8 @@ def test_build_db_refuses_a_bad_trace_and_keeps_the_database(
 
 
 def _settings(good_trace: Path, **changes: object) -> str:
-    """--expect-settings for the good trace's strategy: its own settings, then ``changes``."""
+    """--expect-settings for the good trace's strategy on its surface: its own settings,
+    then ``changes``."""
     config = pq.read_schema(good_trace).metadata[b"gpal.trial_config"]
     settings = {k: v for k, v in json.loads(config).items() if k in SETTINGS}
     for key, value in changes.items():
@@ -280,7 +281,7 @@ def _settings(good_trace: Path, **changes: object) -> str:
             settings["fit"][key[4:]] = value
         else:
             settings[key] = value
-    return json.dumps({"gpal": settings})
+    return json.dumps({"gpal": {"tiny": settings}})
 
 
 SETTINGS = ("n0", "budget_fraction", "base_seed", "variance_stop", "fit")
@@ -289,6 +290,10 @@ OTHER_SETTINGS = {
     "fit mode": ({"fit.mode": "fast"}, "fit.mode='paper', but the run asks for 'fast'"),
     "budget": ({"budget_fraction": 0.25}, "budget_fraction=0.5, but the run asks for 0.25"),
     "base seed": ({"base_seed": 7}, "was run with base_seed=0, but the run asks for 7"),
+    "surface budget": (
+        {"budget_samples": 9},
+        "was run with budget_samples=None, but the run asks for 9",
+    ),
 }
 
 

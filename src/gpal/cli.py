@@ -33,7 +33,8 @@ def _fail(message: str) -> NoReturn:
 
 
 def _settings_from_json(text: str | None) -> dict[str, object]:
-    """Trial settings given as JSON: n0, budget_fraction, base_seed, variance_stop, fit."""
+    """Trial settings given as JSON: n0, budget_fraction, budget_samples, base_seed,
+    variance_stop, fit."""
     from gpal.gp import FitSettings
 
     if not text:
@@ -44,7 +45,7 @@ def _settings_from_json(text: str | None) -> dict[str, object]:
         _fail(f"--settings-json is not valid JSON ({err.msg}): pass a JSON object")
     if not isinstance(settings, dict):
         _fail("--settings-json must be a JSON object")
-    allowed = {"n0", "budget_fraction", "base_seed", "variance_stop", "fit"}
+    allowed = {"n0", "budget_fraction", "budget_samples", "base_seed", "variance_stop", "fit"}
     unknown = sorted(set(settings) - allowed)
     if unknown:
         _fail(f"--settings-json has unknown key(s) {unknown}: allowed are {sorted(allowed)}")
@@ -242,9 +243,15 @@ def cmd_build_db(args: argparse.Namespace) -> None:
             expected = json.loads(args.expect_settings)
         except json.JSONDecodeError as err:
             _fail(f"--expect-settings is not valid JSON ({err.msg}): pass a JSON object")
-        objects = isinstance(expected, dict) and all(isinstance(v, dict) for v in expected.values())
+        objects = isinstance(expected, dict) and all(
+            isinstance(by_surface, dict) and all(isinstance(v, dict) for v in by_surface.values())
+            for by_surface in expected.values()
+        )
         if not objects:
-            _fail("--expect-settings must map each strategy to its settings object")
+            _fail(
+                "--expect-settings must map each strategy to an object of surface -> its "
+                "settings object"
+            )
     build_database(args.traces, args.surfaces, Path(args.out), args.min_settled, expected)
     print(f"database: {len(args.traces)} trials -> {args.out}", file=sys.stderr)
     if args.tables:
@@ -476,7 +483,9 @@ def build_parser() -> argparse.ArgumentParser:
         choices=("paper", "fast"),
         help="GP fit mode (default: settings' fit.mode, else paper)",
     )
-    trial.add_argument("--settings-json", help="JSON: n0, budget_fraction, base_seed, fit, ...")
+    trial.add_argument(
+        "--settings-json", help="JSON: n0, budget_fraction, budget_samples, base_seed, fit, ..."
+    )
     trial.add_argument(
         "--plugin", action="append", default=[], help="Python file registering a strategy"
     )
@@ -543,8 +552,8 @@ def build_parser() -> argparse.ArgumentParser:
     db.add_argument("--min-settled", type=int, default=10, help="models inside the band")
     db.add_argument(
         "--expect-settings",
-        help="JSON: strategy -> the trial settings the run asks for (as --settings-json of "
-        "gpal trial, with fit.mode); a trace run otherwise is refused",
+        help="JSON: strategy -> surface -> the trial settings the run asks for (as "
+        "--settings-json of gpal trial, with fit.mode); a trace run otherwise is refused",
     )
     db.set_defaults(func=cmd_build_db)
 

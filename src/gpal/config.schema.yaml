@@ -65,6 +65,13 @@ properties:
     items: {$ref: "#/$defs/surface"}
   noise_model:
     enum: [gaussian, uniform]
+  surface_budgets:
+    type: object
+    description: >-
+      surface -> its sample budget (trials on it run with budget_samples); a surface not
+      listed gets ceil(budget_fraction x cells)
+    propertyNames: {$ref: "#/$defs/surface"}
+    additionalProperties: {$ref: "#/$defs/budget_samples"}
   trial:
     type: object
     additionalProperties: false
@@ -124,6 +131,10 @@ properties:
     properties:
       min_settled: {type: integer, minimum: 1}
 $defs:
+  budget_samples:
+    type: integer
+    minimum: 1
+    description: a fixed number of samples per trial, initial walk included
   surface:
     type: string
     description: a surface name; the workflow sets the allowed names from the catalog

@@ -35,6 +35,7 @@ import pandas as pd
 
 from gpal.files import atomic_path, commit, temporary_name, write_error, write_text
 from gpal.metrics import MIN_SETTLED, SurfaceFacts, metrics_table, trial_metrics
+from gpal.settings import sample_budget
 from gpal.storage import KEY_COLUMNS, TraceError, read_metadata, read_surface, read_trace
 from gpal.surfaces import Surface
 
@@ -141,6 +142,12 @@ def _trial_row(path: Path, meta: dict) -> dict[str, object]:
     }
 
 
+def _budget(meta: dict, facts: SurfaceFacts) -> int:
+    """The trial's sample budget, from its recorded settings and its surface's cells."""
+    config = meta.get("gpal.trial_config", {})
+    return sample_budget(config.get("budget_fraction"), config.get("budget_samples"), facts.cells)
+
+
 def _final_predictions(keys: dict[str, object], meta: dict) -> pd.DataFrame | None:
     final = meta.get("gpal.final_posterior")
     if not final:
@@ -206,13 +213,14 @@ def build_database(
     surface_paths: Sequence[Path],
     out: Path,
     min_settled: int = MIN_SETTLED,
-    expected: Mapping[str, Mapping[str, object]] | None = None,
+    expected: Mapping[str, Mapping[str, Mapping[str, object]]] | None = None,
 ) -> None:
     """Validate every trace, compute metrics, and write the database atomically to ``out``.
 
     Each trace's keys must match its path and appear once; with ``expected`` (strategy
-    -> the settings its trials are run with) every trace's settings must match, and its
-    noise must match its surface file's. Any mismatch is a :class:`TraceError` naming
+    -> surface -> the settings its trials there are run with: the budget may differ by
+    surface) every trace's settings must match, and its noise must match its surface
+    file's. Any mismatch is a :class:`TraceError` naming
     the file, and ``out`` is left as it was.
     """
     out = Path(out)
@@ -240,8 +248,13 @@ def build_database(
                     f"trace {path} is of strategy {strategy!r}, which the run does not ask "
                     "for: remove it from the traces given"
                 )
-            check_settings(path, meta, expected[strategy], noise[name])
-        trials.append(_trial_row(path, meta))
+            if name not in expected[strategy]:
+                raise TraceError(
+                    f"trace {path} is of strategy {strategy!r} on surface {name!r}, which the "
+                    "run does not ask for: remove it from the traces given"
+                )
+            check_settings(path, meta, expected[strategy][name], noise[name])
+        trials.append({**_trial_row(path, meta), "budget": _budget(meta, facts[name])})
         metric_rows.append(trial_metrics(trace, facts[name], min_settled))
         final = _final_predictions(keys, meta)
         if final is not None:

@@ -93,7 +93,21 @@ def check(instance: object, schema: Mapping, prefix: str = "config") -> None:
 
 
 def check_trial_settings(settings: Mapping[str, object], prefix: str = "--settings-json") -> None:
-    """Trial settings (any subset of the config's ``trial`` section) against its schema."""
+    """Trial settings (any subset of the config's ``trial`` section, plus the one trial's
+    ``budget_samples`` the workflow sets from ``surface_budgets``) against the schema."""
     schema = config_schema()
     trial = {**schema["properties"]["trial"], "required": [], "$defs": schema["$defs"]}
+    trial["properties"] = {
+        **trial["properties"],
+        "budget_samples": {"$ref": "#/$defs/budget_samples"},
+    }
     check(settings, trial, prefix)
+
+
+def sample_budget(budget_fraction: float, budget_samples: int | None, cells: int) -> int:
+    """A trial's budget n_max: ``budget_samples`` if set, else ceil(budget_fraction x cells)
+    (docs/algorithm.md "One trial"), the same for every strategy."""
+    if budget_samples is not None:
+        return int(budget_samples)
+    # round first: 0.07 * 100 is 7.000000000000001 in floating point and would give 8
+    return math.ceil(round(budget_fraction * cells, 9))

@@ -1,8 +1,9 @@
 """One trial: initial random walk, then ask the strategy, move, sample, update the GP.
 
-The loop follows docs/algorithm.md "One trial": budget ``n_max = ceil(fraction * N)``,
-no cell sampled twice, Euclidean distances, the first model fitted at ``n0``
-samples, and one trace row per sample with every per-row quantity.
+The loop follows docs/algorithm.md "One trial": budget ``n_max = ceil(fraction * N)``
+(or a fixed number of samples, ``budget_samples``), no cell sampled twice, Euclidean
+distances, the first model fitted at ``n0`` samples, and one trace row per sample with
+every per-row quantity.
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ import pandas as pd
 
 from gpal.gp import FitRecord, FitSettings, GridPosterior, Learner
 from gpal.seeding import stream
+from gpal.settings import sample_budget
 from gpal.strategies import StepView, make_strategy, parse_horizon
 from gpal.surfaces import Surface
 
@@ -58,6 +60,7 @@ class TrialConfig:
     base_seed: int = 0
     n0: int = 10
     budget_fraction: float = 0.5
+    budget_samples: int | None = None  # a fixed budget; budget_fraction is then unused
     variance_stop: float | None = None
     fit: FitSettings = field(default_factory=FitSettings)
 
@@ -70,6 +73,12 @@ class TrialConfig:
             ("base_seed", self.base_seed, numbers.Integral, "an integer"),
             ("n0", self.n0, numbers.Integral, "an integer"),
             ("budget_fraction", self.budget_fraction, numbers.Real, "a number"),
+            (
+                "budget_samples",
+                1 if self.budget_samples is None else self.budget_samples,
+                numbers.Integral,
+                "an integer or null",
+            ),
             (
                 "variance_stop",
                 0 if self.variance_stop is None else self.variance_stop,
@@ -95,6 +104,11 @@ class TrialConfig:
             raise TrialConfigError(
                 f"budget_fraction {self.budget_fraction} is outside (0, 1]: use e.g. 0.5"
             )
+        if self.budget_samples is not None and self.budget_samples < 1:
+            raise TrialConfigError(
+                f"budget_samples {self.budget_samples} is not a positive number of samples: "
+                "use e.g. 109, or null for budget_fraction"
+            )
         if self.n0 < 1:
             raise TrialConfigError(f"n0 {self.n0} must be >= 1 (the paper uses 10)")
         if self.fit.mode not in ("paper", "fast"):
@@ -105,9 +119,15 @@ class TrialConfig:
 
 
 def budget(config: TrialConfig, n_valid: int) -> int:
-    """n_max = ceil(fraction * N), the same for every strategy."""
-    # round first: 0.07 * 100 is 7.000000000000001 in floating point and would give 8
-    return math.ceil(round(config.budget_fraction * n_valid, 9))
+    """n_max of this trial on a surface of ``n_valid`` cells (:func:`sample_budget`)."""
+    return sample_budget(config.budget_fraction, config.budget_samples, n_valid)
+
+
+def budget_rule(config: TrialConfig, n_valid: int) -> str:
+    """How the budget came about, for messages: '441 cells x budget_fraction 0.5'."""
+    if config.budget_samples is not None:
+        return f"budget_samples {config.budget_samples}"
+    return f"{n_valid} cells x budget_fraction {config.budget_fraction}"
 
 
 class _Rover:
@@ -227,10 +247,15 @@ def run_trial(
     walk_rng = stream(config.base_seed, surface.name, config.seed, "walk")
     n_valid = int(np.isfinite(surface.truth).sum())
     n_max = budget(config, n_valid)
+    if n_max > n_valid:
+        raise TrialConfigError(
+            f"budget_samples {n_max} exceeds the {n_valid} cells of {surface.name} (a cell is "
+            "never sampled twice): lower it"
+        )
     if strategy.science_driven and config.n0 > n_max:
         raise TrialConfigError(
             f"n0 = {config.n0} exceeds the budget of {n_max} samples on {surface.name} "
-            f"({n_valid} cells x budget_fraction {config.budget_fraction}): lower n0"
+            f"({budget_rule(config, n_valid)}): lower n0"
         )
     rover = _Rover(surface)
     learner = Learner(surface.grid.coords, n_max, config.fit)

@@ -49,7 +49,7 @@ use rule trial_template as trial_grid_validation with:
         "results/logs/trial_grid_validation/{fit}_{surface}_{strategy}_h{horizon}_s{seed}.log",
     params:
         strategy=lambda wildcards: wildcards.strategy,
-        settings=lambda wildcards: trial_settings(wildcards.strategy),
+        settings=grid_trial_settings,
         fit=fit_mode_of,
         plugin="",
     wildcard_constraints:

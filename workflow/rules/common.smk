@@ -1,7 +1,6 @@
 """Configuration validation and the helpers every rule uses (named for what they return)."""
 
 import json
-import math
 import os
 import shlex
 from pathlib import Path
@@ -45,6 +44,24 @@ def check_declared_horizons(where, strategy, horizons):
             )
 
 
+def surface_budget(surface):
+    """The sample budget of a trial on ``surface``: its `surface_budgets` entry, else
+    ceil(budget_fraction x cells) (cells counted from the catalog entry alone)."""
+    from gpal.settings import sample_budget
+    from gpal.surfaces import nominal_cells
+
+    samples = config.get("surface_budgets", {}).get(surface)
+    fraction = config["trial"]["budget_fraction"]
+    return sample_budget(fraction, samples, nominal_cells(CATALOG[surface]))
+
+
+def budget_source(surface):
+    """Where a surface's budget comes from, for messages."""
+    if surface in config.get("surface_budgets", {}):
+        return f"surface_budgets.{surface}"
+    return f"budget_fraction {config['trial']['budget_fraction']}"
+
+
 def check_plan(config):
     """Checks that need two fields, made before the DAG is built: a horizon the strategy
     does not take, an initial walk as long as the budget, no trial at all, or more trials
@@ -52,7 +69,14 @@ def check_plan(config):
     from gpal.strategies import REGISTRY
     from gpal.surfaces import nominal_cells
 
-    fraction, n0 = config["trial"]["budget_fraction"], config["trial"]["n0"]
+    n0 = config["trial"]["n0"]
+    for surface, samples in config.get("surface_budgets", {}).items():
+        cells = nominal_cells(CATALOG[surface])
+        if samples > cells:
+            raise SystemExit(
+                f"config: surface_budgets.{surface} = {samples} exceeds the {cells} cells of "
+                f"{surface} (a cell is never sampled twice): lower it"
+            )
     trials = 0
     for name, entry in config["strategies"].items():
         trials += len(entry["horizons"]) * entry["seeds"] * len(config["surfaces"])
@@ -63,11 +87,11 @@ def check_plan(config):
         if not getattr(info.factory, "science_driven", False):
             continue
         for surface in config["surfaces"]:
-            budget = math.ceil(round(fraction * nominal_cells(CATALOG[surface]), 9))
+            budget = surface_budget(surface)
             if n0 >= budget:
                 raise SystemExit(
                     f"config: trial.n0 = {n0} is not below the budget of {budget} samples on "
-                    f"{surface} (budget_fraction {fraction}): lower n0 or raise budget_fraction"
+                    f"{surface} ({budget_source(surface)}): lower n0 or raise the budget"
                 )
     if "validation" in config:
         spec = config["validation"]
@@ -252,22 +276,43 @@ def all_traces():
     return [path for strategy in active_strategies() for path in strategy_trials(strategy)]
 
 
-def trial_settings(strategy):
-    """The JSON settings of one strategy's trials: global trial settings + its own fit."""
+def trial_settings_json(strategy, surface):
+    """The JSON settings of one strategy's trials on one surface: the global trial
+    settings, the strategy's own fit, and the surface's budget if `surface_budgets` sets
+    one (only then, so that a config without budgets passes the settings it always did)."""
     settings = {key: value for key, value in config["trial"].items()}
     fit = {**config["trial"]["fit"], **config["strategies"].get(strategy, {}).get("fit", {})}
     settings["fit"] = {key: value for key, value in fit.items() if key != "mode"}
+    if surface in config.get("surface_budgets", {}):
+        settings["budget_samples"] = config["surface_budgets"][surface]
     return json.dumps(settings, sort_keys=True)
 
 
+def trial_settings(strategy):
+    """The `settings` param of a strategy's trial rule: its settings on the trial's surface."""
+
+    def settings_on_surface(wildcards):
+        return trial_settings_json(strategy, wildcards.surface)
+
+    return settings_on_surface
+
+
+def grid_trial_settings(wildcards):
+    """The settings of a validation-grid trial, whose strategy is a wildcard."""
+    return trial_settings_json(wildcards.strategy, wildcards.surface)
+
+
 def expected_settings():
-    """JSON: each active strategy -> the settings its trials run with (fit.mode included),
-    for `gpal build-db --expect-settings` (a trace run otherwise is refused)."""
+    """JSON: each active strategy -> each surface -> the settings its trials there run with
+    (fit.mode included), for `gpal build-db --expect-settings` (a trace run otherwise is
+    refused)."""
     expected = {}
     for strategy in active_strategies():
-        settings = json.loads(trial_settings(strategy))
-        settings["fit"]["mode"] = trial_fit_mode(strategy)
-        expected[strategy] = settings
+        expected[strategy] = {}
+        for surface in config["surfaces"]:
+            settings = json.loads(trial_settings_json(strategy, surface))
+            settings["fit"]["mode"] = trial_fit_mode(strategy)
+            expected[strategy][surface] = settings
     return json.dumps(expected, sort_keys=True)
 
 
@@ -290,11 +335,8 @@ def trial_runtime(wildcards, attempt):
     Paper mode refits at every sample, ~n^3 each: measured ~1 min for the parabola's 221
     samples on one core, so 3 (221-sample units)^3 minutes (Townsend's 1301 samples: ~10 h);
     fast mode takes seconds to minutes. A retry doubles it."""
-    from gpal.surfaces import nominal_cells
-
     mode = getattr(wildcards, "fit", None) or config["trial"]["fit"].get("mode", "paper")
-    cells = nominal_cells(CATALOG[wildcards.surface])
-    samples = config["trial"]["budget_fraction"] * cells
+    samples = surface_budget(wildcards.surface)
     minutes = 3 * (samples / 221) ** 3 if mode == "paper" else 5
     return int(max(10, round(minutes))) * attempt
 
