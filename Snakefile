@@ -38,6 +38,6 @@ rule all:
         # The traces are listed here too: a trace deleted after the database was built
         # (as check_traces tells the user to) is then re-made, and the database with it.
         traces=all_traces(),
-        database="results/gpal.duckdb",
+        database=DATABASE,
         figures=figure_files(),
-        reproduction="results/reproduction.md",
+        reproduction=in_results("reproduction.md"),

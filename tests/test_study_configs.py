@@ -40,3 +40,48 @@ def test_surface_budgets_set_the_budget_of_their_surfaces_trials_only(tmp_path: 
         "parabola_noisy",
         "lunar_3km",
     }
+
+
+def planned_paths(dry_run_stdout: str) -> list[str]:
+    """Every output and log path of every job a dry run plans."""
+    paths = []
+    for line in dry_run_stdout.splitlines():
+        match = re.match(r"^\s+(output|log): (.*)$", line)
+        if match:
+            paths += [p.strip() for p in match.group(2).split(",")]
+    return paths
+
+
+def outside(paths: list[str], results: str) -> list[str]:
+    """The paths neither under ``results`` nor under the shared data/ folder."""
+    return [p for p in paths if not p.startswith((f"{results}/", "data/"))]
+
+
+@pytest.mark.parametrize(
+    ("configs", "results"),
+    [
+        ((TINY,), "results"),
+        (("workflow/config_jump.yaml",), "results/jump"),
+        ((TINY, "elsewhere.yaml"), "studies/tiny"),
+    ],
+    ids=["default", "config_jump", "any folder"],
+)
+def test_every_rule_writes_into_the_configs_results_folder(
+    tmp_path: Path, configs: tuple[str, ...], results: str
+) -> None:
+    workdir = copy_workflow(tmp_path / "run")
+    (workdir / "elsewhere.yaml").write_text(f"results_dir: {results}\n")
+    targets = ["all", "fast_vs_paper", "animations"]
+    out = snakemake(workdir, "-n", *targets, "--configfile", *configs, configfile=None)
+    paths = planned_paths(out.stdout)
+    assert any(p.endswith(f"{results}/gpal.duckdb") for p in paths), out.stdout[-2000:]
+    assert len(paths) > 50 and outside(paths, results) == []
+
+
+@pytest.mark.parametrize("folder", ["/tmp/abs", "../up", "a/../b", "results/", "./results"])
+def test_a_results_folder_outside_the_repository_is_refused(tmp_path: Path, folder: str) -> None:
+    workdir = copy_workflow(tmp_path / "run")
+    (workdir / "bad.yaml").write_text(f"results_dir: {json.dumps(folder)}\n")
+    done = snakemake(workdir, "-n", configfile="bad.yaml", check=False)
+    assert done.returncode == 1
+    assert done.stderr.strip().splitlines()[-1].startswith("config: results_dir:")

@@ -45,6 +45,10 @@ derived_dems:
 #                      half_width_km: 1.5, dem: Shoemaker_LOLA_240m_DEM.tif}
 catalog: {}
 
+# Folder (relative to the repository) that every rule's outputs and logs go to; each
+# study config names its own, so that no study overwrites another's results.
+results_dir: results
+
 # Surfaces to run (names from the surface catalog).
 surfaces: [parabola, parabola_noisy, townsend, townsend_noisy, lunar_3km, lunar_6km]
 

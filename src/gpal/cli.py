@@ -379,17 +379,19 @@ def cmd_bench_grid(args: argparse.Namespace) -> None:
 
     out = Path(args.out)
     _check_writable(out)
-    if args.update_readme and "<!-- speed:start -->" not in Path(args.update_readme).read_text():
-        _fail(f"{args.update_readme} has no <!-- speed:start --> ... <!-- speed:end --> block")
+    start = f"<!-- {args.block}:start -->"
+    if args.update_readme and start not in Path(args.update_readme).read_text():
+        _fail(f"{args.update_readme} has no {start} ... <!-- {args.block}:end --> block")
     extra = args.passed_on
+    keep = Path(args.keep) if args.keep else None
     try:
-        record = run(Path(args.repo), args.jobs, extra, Path(args.keep) if args.keep else None)
+        record = run(Path(args.repo), args.jobs, extra, keep, args.results_dir)
     except GridBenchError as err:
         _fail(str(err))
     write_record(record, out)
     print(f"bench grid: {record['seconds']} s, {record['trials']} trials -> {out}", file=sys.stderr)
     if args.update_readme:
-        replace_block(Path(args.update_readme), "speed", readme_lines(record))
+        replace_block(Path(args.update_readme), args.block, readme_lines(record))
 
 
 def cmd_check_traces(args: argparse.Namespace) -> None:
@@ -633,7 +635,15 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--jobs", type=int, default=2, help="snakemake -j (default 2)")
     bench.add_argument("--out", default="results/benchmarks/grid_seconds.txt")
     bench.add_argument("--update-readme", metavar="README", help="rewrite its speed block")
-    bench.add_argument("--keep", help="copy the clone's results/ here")
+    bench.add_argument(
+        "--block", default="speed", help="with --update-readme: the block to rewrite (speed)"
+    )
+    bench.add_argument(
+        "--results-dir",
+        default="results",
+        help="the run's results folder (its config's results_dir; default results)",
+    )
+    bench.add_argument("--keep", help="copy the clone's results folder here")
     bench.set_defaults(passed_on=[])  # gpal bench grid [options] -- SNAKEMAKE ARGS
     bench.set_defaults(func=cmd_bench_grid)
 

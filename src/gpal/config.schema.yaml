@@ -2,8 +2,14 @@ $schema: "https://json-schema.org/draft/2020-12/schema"
 description: gpal workflow configuration
 type: object
 additionalProperties: false
-required: [raw_files, derived_dems, surfaces, noise_model, trial, strategies, metrics]
+required:
+  [results_dir, raw_files, derived_dems, surfaces, noise_model, trial, strategies, metrics]
 properties:
+  results_dir:
+    type: string
+    description: folder (relative to the repository) of every rule's outputs and logs
+    pattern: "^[A-Za-z0-9_-][A-Za-z0-9_=.-]*(/[A-Za-z0-9_=.-]+)*$"
+    not: {pattern: "(^|/)[.][.]?(/|$)"}
   raw_mirror:
     type: string
     description: folder searched recursively for raw files; empty = use upstream URLs

@@ -5,11 +5,11 @@ rule check_traces:
     input:
         traces=all_traces(),
     output:
-        flag="results/checks/traces_ok.txt",
+        flag=in_results("checks/traces_ok.txt"),
     conda:
         ENV
     log:
-        "results/logs/check_traces.log",
+        in_results("logs/check_traces.log"),
     threads: 1
     resources:
         mem_mb=1000,
@@ -24,20 +24,20 @@ rule build_database:
         traces=all_traces(),
         surfaces=surface_files(),
     output:
-        database="results/gpal.duckdb",
-        summary_csv="results/tables/summary.csv",
-        summary_md="results/tables/summary.md",
+        database=DATABASE,
+        summary_csv=in_results("tables/summary.csv"),
+        summary_md=in_results("tables/summary.md"),
         summary_html=report(
-            "results/tables/summary.html", category="Tables", caption="../report/summary.rst"
+            in_results("tables/summary.html"), category="Tables", caption="../report/summary.rst"
         ),
-        metrics_csv="results/tables/metrics.csv",
+        metrics_csv=in_results("tables/metrics.csv"),
         metrics_html=report(
-            "results/tables/metrics.html", category="Tables", caption="../report/metrics.rst"
+            in_results("tables/metrics.html"), category="Tables", caption="../report/metrics.rst"
         ),
     conda:
         ENV
     log:
-        "results/logs/build_database.log",
+        in_results("logs/build_database.log"),
     threads: 1
     resources:
         mem_mb=2000,
@@ -45,8 +45,9 @@ rule build_database:
     params:
         min_settled=config["metrics"]["min_settled"],
         expected=expected_settings(),
+        tables=in_results("tables"),
     shell:
         "gpal build-db --traces {input.traces} --surfaces {input.surfaces}"
         " --min-settled {params.min_settled} --expect-settings {params.expected:q}"
         " --out {output.database}"
-        " --tables results/tables 2> {log}"
+        " --tables {params.tables} 2> {log}"

@@ -3,12 +3,12 @@
 
 rule animate_examples:
     input:
-        database="results/gpal.duckdb",
+        database=DATABASE,
     output:
-        gifs=expand("results/animations/{{surface}}_{strategy}.gif", strategy=active_strategies()),
+        gifs=expand(in_results("animations/{{surface}}_{strategy}.gif"), strategy=active_strategies()),
         pages=report(
             expand(
-                "results/animations/{{surface}}_{strategy}.html", strategy=active_strategies()
+                in_results("animations/{{surface}}_{strategy}.html"), strategy=active_strategies()
             ),
             category="Animations",
             subcategory="{surface}",
@@ -17,7 +17,7 @@ rule animate_examples:
     conda:
         ENV
     log:
-        "results/logs/animate_examples/{surface}.log",
+        in_results("logs/animate_examples/{surface}.log"),
     threads: 1
     resources:
         mem_mb=2000,

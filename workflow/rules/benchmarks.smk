@@ -7,7 +7,7 @@ use rule trial_template as trial_gpal_validation with:
     output:
         trace=VALIDATION_TRACE,
     log:
-        "results/logs/trial_gpal_validation/{fit}_{surface}_h{horizon}_s{seed}.log",
+        in_results("logs/trial_gpal_validation/{fit}_{surface}_h{horizon}_s{seed}.log"),
     params:
         strategy="gpal",
         settings=trial_settings("gpal"),
@@ -26,7 +26,7 @@ rule shadow_fit:
     conda:
         ENV
     log:
-        "results/logs/shadow_fit/{surface}_h{horizon}_s{seed}.log",
+        in_results("logs/shadow_fit/{surface}_h{horizon}_s{seed}.log"),
     params:
         settings=trial_settings("gpal"),
         every=config["validation"].get("shadow", {}).get("every", 50),
@@ -46,7 +46,7 @@ use rule trial_template as trial_grid_validation with:
     output:
         trace=GRID_VALIDATION_TRACE,
     log:
-        "results/logs/trial_grid_validation/{fit}_{surface}_{strategy}_h{horizon}_s{seed}.log",
+        in_results("logs/trial_grid_validation/{fit}_{surface}_{strategy}_h{horizon}_s{seed}.log"),
     params:
         strategy=lambda wildcards: wildcards.strategy,
         settings=grid_trial_settings,
@@ -62,14 +62,14 @@ rule grid_validation_report:
         traces=grid_validation_traces,
         surfaces=expand(SURFACE_FILE, surface=config["validation"]["surfaces"]),
     output:
-        database="results/validation/grid/fit={fit}/gpal.duckdb",
-        report="results/validation/grid/fit={fit}/reproduction.md",
-        table="results/validation/grid/fit={fit}/reproduction.csv",
-        headline="results/validation/grid/fit={fit}/reproduction_headline.txt",
+        database=in_results("validation/grid/fit={fit}/gpal.duckdb"),
+        report=in_results("validation/grid/fit={fit}/reproduction.md"),
+        table=in_results("validation/grid/fit={fit}/reproduction.csv"),
+        headline=in_results("validation/grid/fit={fit}/reproduction_headline.txt"),
     conda:
         ENV
     log:
-        "results/logs/grid_validation_report/{fit}.log",
+        in_results("logs/grid_validation_report/{fit}.log"),
     params:
         min_settled=config["metrics"]["min_settled"],
     wildcard_constraints:
@@ -93,31 +93,32 @@ rule compare_fit_modes:
         claims=grid_validation_claims(),
     output:
         table=report(
-            "results/benchmarks/fast_vs_paper.md",
+            in_results("benchmarks/fast_vs_paper.md"),
             category="Benchmarks",
             caption="../report/fast_vs_paper.rst",
         ),
-        csv="results/benchmarks/fast_vs_paper.csv",
-        self_check="results/benchmarks/fast_vs_paper_self_check.csv",
-        claims="results/benchmarks/fast_vs_paper_claims.csv",
-        headline="results/benchmarks/fast_vs_paper_headline.txt",
-        shadow="results/benchmarks/fast_vs_paper_shadow.csv",
+        csv=in_results("benchmarks/fast_vs_paper.csv"),
+        self_check=in_results("benchmarks/fast_vs_paper_self_check.csv"),
+        claims=in_results("benchmarks/fast_vs_paper_claims.csv"),
+        headline=in_results("benchmarks/fast_vs_paper_headline.txt"),
+        shadow=in_results("benchmarks/fast_vs_paper_shadow.csv"),
         cells_figure=report(
-            "results/benchmarks/fast_vs_paper_cells.png",
+            in_results("benchmarks/fast_vs_paper_cells.png"),
             category="Benchmarks",
             caption="../report/fast_vs_paper.rst",
         ),
         shadow_figure=report(
-            "results/benchmarks/fast_vs_paper_shadow.png",
+            in_results("benchmarks/fast_vs_paper_shadow.png"),
             category="Benchmarks",
             caption="../report/fast_vs_paper.rst",
         ),
     conda:
         ENV
     log:
-        "results/logs/compare_fit_modes.log",
+        in_results("logs/compare_fit_modes.log"),
     params:
         min_settled=config["metrics"]["min_settled"],
+        out_dir=in_results("benchmarks"),
     threads: 1
     resources:
         mem_mb=2000,
@@ -125,7 +126,7 @@ rule compare_fit_modes:
     shell:
         "python -m gpal.benchmarks.validate --traces {input.traces} --surfaces {input.surfaces}"
         " --shadow {input.shadow} --claims {input.claims}"
-        " --min-settled {params.min_settled} --out-dir results/benchmarks 2> {log}"
+        " --min-settled {params.min_settled} --out-dir {params.out_dir} 2> {log}"
 
 
 rule fast_vs_paper:
@@ -137,21 +138,22 @@ rule fast_vs_paper:
 rule benchmark_speed:
     output:
         table=report(
-            "results/benchmarks/speed.md", category="Benchmarks", caption="../report/speed.rst"
+            in_results("benchmarks/speed.md"), category="Benchmarks", caption="../report/speed.rst"
         ),
-        json="results/benchmarks/speed.json",
+        json=in_results("benchmarks/speed.json"),
     conda:
         ENV
     log:
-        "results/logs/benchmark_speed.log",
+        in_results("logs/benchmark_speed.log"),
     params:
         grid=grid_seconds_arg,
+        out_dir=in_results("benchmarks"),
     threads: 1
     resources:
         mem_mb=2000,
         runtime=60,
     shell:
-        "python -m gpal.benchmarks.speed --out-dir results/benchmarks {params.grid} 2> {log}"
+        "python -m gpal.benchmarks.speed --out-dir {params.out_dir} {params.grid} 2> {log}"
 
 
 rule speed:

@@ -114,7 +114,19 @@ CATALOG = load_config_catalog()
 validate_config(config, CATALOG)
 check_plan(config)
 
-TRACE = "results/traces/surface={surface}/strategy={strategy}/horizon={horizon}/seed={seed}.parquet"
+#: Every rule's outputs (and logs) go under the config's results folder, so that each
+#: study config (workflow/config_jump.yaml, workflow/config_followup.yaml) has its own;
+#: data/ (raw, derived and gridded surfaces) is shared by all of them.
+RESULTS = config["results_dir"]
+
+
+def in_results(path):
+    """``path`` inside the run's results folder (config `results_dir`, default results)."""
+    return f"{RESULTS}/{path}"
+
+
+TRACE = in_results("traces/surface={surface}/strategy={strategy}/horizon={horizon}/seed={seed}.parquet")
+DATABASE = in_results("gpal.duckdb")
 SURFACE_FILE = "data/surfaces/{surface}.parquet"
 ENV = os.path.join(workflow.basedir, "workflow", "envs", "gpal.yaml")
 RAW = "data/raw/{name}"
@@ -347,10 +359,10 @@ def surface_files():
 
 def figure_files():
     """Every figure the report shows."""
-    figures = ["results/figures/surfaces.png"]
-    figures += expand("results/figures/{surface}_boxplots.png", surface=config["surfaces"])
+    figures = [in_results("figures/surfaces.png")]
+    figures += expand(in_results("figures/{surface}_boxplots.png"), surface=config["surfaces"])
     figures += expand(
-        "results/figures/{surface}_{strategy}_example.png",
+        in_results("figures/{surface}_{strategy}_example.png"),
         surface=config["surfaces"],
         strategy=active_strategies(),
     )
@@ -369,7 +381,7 @@ def trace_pattern(strategy):
 
 def trial_log(strategy):
     """The log path pattern of one strategy's trials."""
-    return f"results/logs/trial_{strategy}/{{surface}}_h{{horizon}}_s{{seed}}.log"
+    return in_results(f"logs/trial_{strategy}/{{surface}}_h{{horizon}}_s{{seed}}.log")
 
 
 wildcard_constraints:
@@ -378,9 +390,8 @@ wildcard_constraints:
     seed="[0-9]+",
 
 
-VALIDATION_TRACE = (
-    "results/validation/fit={fit}/surface={surface}/strategy=gpal/horizon={horizon}/"
-    "seed={seed}.parquet"
+VALIDATION_TRACE = in_results(
+    "validation/fit={fit}/surface={surface}/strategy=gpal/horizon={horizon}/seed={seed}.parquet"
 )
 
 
@@ -396,9 +407,9 @@ def validation_traces():
     )
 
 
-SHADOW = "results/validation/shadow/surface={surface}/horizon={horizon}/seed={seed}.parquet"
-SHADOW_TRACE = (
-    "results/validation/shadow_traces/surface={surface}/strategy=gpal/horizon={horizon}/"
+SHADOW = in_results("validation/shadow/surface={surface}/horizon={horizon}/seed={seed}.parquet")
+SHADOW_TRACE = in_results(
+    "validation/shadow_traces/surface={surface}/strategy=gpal/horizon={horizon}/"
     "seed={seed}.parquet"
 )
 
@@ -411,8 +422,8 @@ def shadow_tables():
     return expand(SHADOW, surface=spec["surfaces"], horizon=spec["horizons"], seed=spec["seeds"])
 
 
-GRID_VALIDATION_TRACE = (
-    "results/validation/grid/fit={fit}/"
+GRID_VALIDATION_TRACE = in_results(
+    "validation/grid/fit={fit}/"
     "surface={surface}/strategy={strategy}/horizon={horizon}/seed={seed}.parquet"
 )
 
@@ -421,7 +432,7 @@ def grid_validation_traces(wildcards):
     """The default grid's trials on the validation surfaces in fit mode ``wildcards.fit``.
 
     A strategy whose configured fit mode is that mode reuses the default run's own traces
-    (they are the same trials); the others run under results/validation/grid/."""
+    (they are the same trials); the others run under <results>/validation/grid/."""
     paths = []
     for strategy in active_strategies():
         entry = config["strategies"][strategy]
@@ -439,7 +450,7 @@ def grid_validation_traces(wildcards):
 
 def grid_validation_claims():
     """The reproduction tables of the validation grid in paper and in fast mode (part 3)."""
-    return expand("results/validation/grid/fit={fit}/reproduction.csv", fit=["paper", "fast"])
+    return expand(in_results("validation/grid/fit={fit}/reproduction.csv"), fit=["paper", "fast"])
 
 
 def fit_mode_of(wildcards):
@@ -447,7 +458,7 @@ def fit_mode_of(wildcards):
     return wildcards.fit
 
 
-GRID_SECONDS = "results/benchmarks/grid_seconds.txt"
+GRID_SECONDS = in_results("benchmarks/grid_seconds.txt")
 
 
 def grid_seconds_arg(wildcards):
@@ -457,18 +468,16 @@ def grid_seconds_arg(wildcards):
 
 def animation_files():
     """Every GIF and its report page: one per surface and active strategy (its best trial)."""
-    pattern = "results/animations/{surface}_{strategy}.{ext}"
+    pattern = in_results("animations/{surface}_{strategy}.{ext}")
     return expand(
         pattern, surface=config["surfaces"], strategy=active_strategies(), ext=["gif", "html"]
     )
 
 
 #: Outputs of the benchmark targets (`fast_vs_paper`, `speed`) that the report shows.
-BENCHMARK_REPORT_FILES = (
-    "results/benchmarks/fast_vs_paper.md",
-    "results/benchmarks/fast_vs_paper_cells.png",
-    "results/benchmarks/fast_vs_paper_shadow.png",
-    "results/benchmarks/speed.md",
+BENCHMARK_REPORT_FILES = tuple(
+    in_results(f"benchmarks/{name}")
+    for name in ("fast_vs_paper.md", "fast_vs_paper_cells.png", "fast_vs_paper_shadow.png", "speed.md")
 )
 
 
@@ -479,7 +488,7 @@ def built_extras():
     return [path for path in BENCHMARK_REPORT_FILES if os.path.exists(path)] + animations
 
 
-RUN_FACTS = "results/run_facts.json"
+RUN_FACTS = in_results("run_facts.json")
 
 
 def add_run_facts_for_the_report():

@@ -11,7 +11,7 @@ rule obtain_raw:
     conda:
         ENV
     log:
-        "results/logs/obtain_raw/{name}.log",
+        in_results("logs/obtain_raw/{name}.log"),
     threads: 1
     resources:
         mem_mb=1000,
@@ -32,7 +32,7 @@ rule derive_dem:
     conda:
         ENV
     log:
-        "results/logs/derive_dem/{name}.log",
+        in_results("logs/derive_dem/{name}.log"),
     threads: 1
     resources:
         mem_mb=2000,
@@ -53,7 +53,7 @@ rule grid_surface:
     conda:
         ENV
     log:
-        "results/logs/grid_surface/{surface}.log",
+        in_results("logs/grid_surface/{surface}.log"),
     threads: 1
     resources:
         mem_mb=2000,

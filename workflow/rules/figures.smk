@@ -3,15 +3,15 @@
 
 rule plot_surfaces:
     input:
-        database="results/gpal.duckdb",
+        database=DATABASE,
     output:
         figure=report(
-            "results/figures/surfaces.png", category="Surfaces", caption="../report/surfaces.rst"
+            in_results("figures/surfaces.png"), category="Surfaces", caption="../report/surfaces.rst"
         ),
     conda:
         ENV
     log:
-        "results/logs/plot_surfaces.log",
+        in_results("logs/plot_surfaces.log"),
     threads: 1
     resources:
         mem_mb=1500,
@@ -22,10 +22,10 @@ rule plot_surfaces:
 
 rule plot_boxplots:
     input:
-        database="results/gpal.duckdb",
+        database=DATABASE,
     output:
         figure=report(
-            "results/figures/{surface}_boxplots.png",
+            in_results("figures/{surface}_boxplots.png"),
             category="Convergence",
             subcategory="{surface}",
             caption="../report/boxplots.rst",
@@ -33,7 +33,7 @@ rule plot_boxplots:
     conda:
         ENV
     log:
-        "results/logs/plot_boxplots/{surface}.log",
+        in_results("logs/plot_boxplots/{surface}.log"),
     threads: 1
     resources:
         mem_mb=1500,
@@ -45,11 +45,11 @@ rule plot_boxplots:
 
 rule plot_examples:
     input:
-        database="results/gpal.duckdb",
+        database=DATABASE,
     output:
         figures=report(
             expand(
-                "results/figures/{{surface}}_{strategy}_example.png", strategy=active_strategies()
+                in_results("figures/{{surface}}_{strategy}_example.png"), strategy=active_strategies()
             ),
             category="Example trials",
             subcategory="{surface}",
@@ -58,7 +58,7 @@ rule plot_examples:
     conda:
         ENV
     log:
-        "results/logs/plot_examples/{surface}.log",
+        in_results("logs/plot_examples/{surface}.log"),
     threads: 1
     resources:
         mem_mb=1500,

@@ -3,10 +3,10 @@
 
 rule plot_learning_curves:
     input:
-        database="results/gpal.duckdb",
+        database=DATABASE,
     output:
         figure=report(
-            "results/figures/{surface}_learning_curves.png",
+            in_results("figures/{surface}_learning_curves.png"),
             category="Reproduction",
             subcategory="{surface}",
             caption="../report/learning_curves.rst",
@@ -14,7 +14,7 @@ rule plot_learning_curves:
     conda:
         ENV
     log:
-        "results/logs/plot_learning_curves/{surface}.log",
+        in_results("logs/plot_learning_curves/{surface}.log"),
     threads: 1
     resources:
         mem_mb=1500,
@@ -26,22 +26,22 @@ rule plot_learning_curves:
 
 rule write_reproduction:
     input:
-        database="results/gpal.duckdb",
-        figures=expand("results/figures/{surface}_learning_curves.png", surface=config["surfaces"]),
+        database=DATABASE,
+        figures=expand(in_results("figures/{surface}_learning_curves.png"), surface=config["surfaces"]),
     output:
-        report="results/reproduction.md",
+        report=in_results("reproduction.md"),
         html=report(
-            "results/reproduction.html",
+            in_results("reproduction.html"),
             category="Reproduction",
             caption="../report/reproduction.rst",
         ),
-        table="results/reproduction.csv",
-        headline="results/reproduction_headline.txt",
+        table=in_results("reproduction.csv"),
+        headline=in_results("reproduction_headline.txt"),
         facts=RUN_FACTS,
     conda:
         ENV
     log:
-        "results/logs/write_reproduction.log",
+        in_results("logs/write_reproduction.log"),
     threads: 1
     resources:
         mem_mb=1500,
@@ -58,11 +58,11 @@ rule reproduction:
 
 
 rule report_contents:
-    """Target of `snakemake --report results/report.html report_contents`: the default
-    run's results plus the benchmarks and animations that exist."""
+    """Target of `snakemake --report results/report.html report_contents`: the run's
+    results plus the benchmarks and animations that exist."""
     default_target: False
     input:
         traces=all_traces(),
         figures=figure_files(),
-        reproduction="results/reproduction.html",
+        reproduction=in_results("reproduction.html"),
         extras=built_extras(),

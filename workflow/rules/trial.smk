@@ -11,7 +11,7 @@ rule trial_template:
     conda:
         ENV
     log:
-        "results/logs/trial_template.log",
+        in_results("logs/trial_template.log"),
     threads: 1
     priority: trial_priority
     resources:

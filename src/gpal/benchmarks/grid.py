@@ -1,10 +1,12 @@
-"""The full-grid benchmark: a fresh clone's `snakemake -j2`, timed from an empty results/.
+"""The full-grid benchmark: a fresh clone's `snakemake -j2`, timed from an empty results folder.
 
 ``gpal bench grid`` clones the repository's HEAD into a temporary folder, runs the
 default pipeline there (or with extra Snakemake arguments, e.g. a ``--configfile``),
 and records the wall time with the commit, the fit mode and the trial count that the
-run's database holds. The record (JSON) is what the speed report and the README's
-speed block are generated from, so every published grid time names its commit.
+run's database holds (in the run's results folder: ``results`` unless the config's
+``results_dir`` says otherwise, e.g. ``results/followup``). The record (JSON) is what
+the speed report and the README's speed blocks are generated from, so every published
+grid time names its commit.
 """
 
 from __future__ import annotations
@@ -47,8 +49,15 @@ def mirror_for(repo: Path) -> str | None:
     return str((repo / mirror).resolve()) if mirror else None
 
 
-def run(repo: Path, jobs: int, extra: Sequence[str], keep: Path | None = None) -> dict:
-    """Clone HEAD, run ``snakemake -j{jobs} {extra}`` there, and return the record."""
+def run(
+    repo: Path,
+    jobs: int,
+    extra: Sequence[str],
+    keep: Path | None = None,
+    results_dir: str = "results",
+) -> dict:
+    """Clone HEAD, run ``snakemake -j{jobs} {extra}`` there, and return the record; the
+    run's database is read from ``results_dir`` of the clone."""
     repo = repo.resolve()
     commit = _git(repo, "rev-parse", "HEAD")
     dirty = bool(_git(repo, "status", "--porcelain", "--untracked-files=no"))
@@ -68,7 +77,13 @@ def run(repo: Path, jobs: int, extra: Sequence[str], keep: Path | None = None) -
         if done.returncode != 0:
             tail = " | ".join(done.stderr.strip().splitlines()[-3:])
             raise GridBenchError(f"snakemake failed after {seconds:.0f} s: {tail}")
-        with duckdb.connect(str(clone / "results" / "gpal.duckdb"), read_only=True) as con:
+        database = clone / results_dir / "gpal.duckdb"
+        if not database.is_file():
+            raise GridBenchError(
+                f"the run wrote no {results_dir}/gpal.duckdb: pass the config's results_dir "
+                "with --results-dir"
+            )
+        with duckdb.connect(str(database), read_only=True) as con:
             trials = con.execute("SELECT count(*) FROM trials").fetchone()[0]
             modes = con.execute("SELECT DISTINCT fit_mode FROM trials ORDER BY 1").fetchall()
         record = {
@@ -77,11 +92,12 @@ def run(repo: Path, jobs: int, extra: Sequence[str], keep: Path | None = None) -
             "fit_mode": ", ".join(mode for (mode,) in modes),
             "trials": int(trials),
             "command": " ".join(command),
+            "results_dir": results_dir,
             "cores": os.cpu_count(),
             "date": datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC"),
         }
         if keep is not None:
-            shutil.copytree(clone / "results", keep, dirs_exist_ok=True)
+            shutil.copytree(clone / results_dir, keep, dirs_exist_ok=True)
         return record
     finally:
         shutil.rmtree(work, ignore_errors=True)
@@ -95,7 +111,8 @@ def write_record(record: dict, out: Path) -> None:
 def readme_lines(record: dict) -> list[str]:
     """The README's speed block, from a record."""
     return [
-        f"`{record['command']}` from an empty `results/` in a fresh clone: "
+        f"`{record['command']}` from an empty `{record.get('results_dir', 'results')}/` in a "
+        "fresh clone: "
         f"**{record['seconds']:.0f} s** ({record['seconds'] / 60:.1f} min) for "
         f"{record['trials']} trials, GP fit mode {record['fit_mode']}, on "
         f"{record['cores']} cores (commit {record['commit']}, {record['date']}; "
