@@ -13,6 +13,7 @@ import hashlib
 import json
 import subprocess
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -69,7 +70,7 @@ def _digest(surface) -> str:
     return h.hexdigest()
 
 
-def test_shipped_catalog_has_the_papers_six_surfaces() -> None:
+def test_shipped_catalog_has_the_papers_six_surfaces_then_the_followups_three() -> None:
     assert list(CATALOG) == [
         "parabola",
         "parabola_noisy",
@@ -77,6 +78,9 @@ def test_shipped_catalog_has_the_papers_six_surfaces() -> None:
         "townsend_noisy",
         "lunar_3km",
         "lunar_6km",
+        "parabola_uniform",
+        "townsend_coarse_uniform",
+        "lunar_6km_uniform",
     ]
     assert CATALOG["townsend_noisy"].noise_variance == 0.02
     lunar = CATALOG["lunar_6km"]
@@ -115,6 +119,36 @@ def test_a_raster_entry_maps_a_known_field(tmp_path: Path) -> None:
     x_km = (X0 + 20.5 * CELL_M) / 1000 + surface.grid.coords[:, 0]
     y_km = (Y0 - 10.5 * CELL_M) / 1000 - surface.grid.coords[:, 1]
     np.testing.assert_allclose(surface.truth, x_km + 2 * y_km, rtol=0, atol=1e-5)
+
+
+def test_followup_surfaces_are_the_followups_grids_with_the_scripts_noise() -> None:
+    """Parabola [-1:0.1:1]^2, Townsend [-2.5:0.25:2.5]^2, the 6 km crop; U[0, sqrt(0.02))."""
+    parabola = build_surface(CATALOG["parabola_uniform"])
+    townsend = build_surface(CATALOG["townsend_coarse_uniform"])
+    for surface, side, dx in ((parabola, 1.0, 0.1), (townsend, 2.5, 0.25)):
+        assert surface.grid.shape == (21, 21) and surface.grid.dx == pytest.approx(dx)
+        assert (surface.grid.x1[0], surface.grid.x1[-1]) == (-side, side)
+        noise = surface.observed(np.random.default_rng(0)) - surface.truth
+        assert noise.min() >= 0 and noise.max() < np.sqrt(0.02)
+    x1, x2 = townsend.grid.coords[:, 0], townsend.grid.coords[:, 1]
+    np.testing.assert_allclose(
+        townsend.truth, -(np.cos((x1 - 0.1) * x2) ** 2) - x1 * np.sin(3 * x1 + x2)
+    )
+    lunar = CATALOG["lunar_6km_uniform"]
+    assert (lunar.noise_model, lunar.noise_variance) == ("uniform", 0.02)
+    assert (
+        replace(lunar, name="lunar_6km", noise_model="none", noise_variance=0.0)
+        == CATALOG["lunar_6km"]
+    )
+
+
+def test_an_analytic_entry_may_choose_its_spacing_but_not_a_broken_one() -> None:
+    catalog = load_catalog({"bowl": {"kind": "parabola", "dx": 0.5}})
+    assert build_surface(catalog["bowl"]).grid.shape == (5, 5)
+    with pytest.raises(CatalogError, match=r"dx 0\.3 does not divide the side 2 "):
+        load_catalog({"bowl": {"kind": "parabola", "dx": 0.3}})
+    with pytest.raises(CatalogError, match="surface 'crop'"):
+        load_catalog({"crop": _entry(dx=0.25)})
 
 
 def test_extending_and_overriding_the_catalog() -> None:

@@ -26,6 +26,10 @@ properties:
           y_m: {type: number}
   half_width_km: {type: number, exclusiveMinimum: 0}
   dem: {type: ["string", "null"], description: "elevation GeoTIFF resampled onto the raster"}
+  dx:
+    type: number
+    exclusiveMinimum: 0
+    description: "grid spacing of an analytic benchmark (default: the paper's 0.1)"
   max_missing_fraction:
     type: number
     minimum: 0
@@ -33,7 +37,7 @@ properties:
     description: "fraction of nodata cells a crop may hold (as gaps); default 0"
 allOf:
   - if: {properties: {kind: {const: raster}}}
-    then: {required: [raster, half_width_km]}
+    then: {required: [raster, half_width_km], not: {required: [dx]}}
     else:
       not:
         anyOf:

@@ -29,3 +29,21 @@ lunar_6km:
   centre: mean_3d
   half_width_km: 3.0
   dem: Shoemaker_LOLA_240m_DEM.tif
+
+# The follow-up study's surfaces (arXiv 2411.00137; workflow/config_followup.yaml), all
+# with the scripts' uniform noise U[0, sqrt(0.02)) (docs/algorithm.md D1): the parabola
+# on its own grid, Townsend on [-2.5:0.25:2.5]^2 (21 x 21), and the 6 km crater crop
+# with that noise added to the LAMP values (the seed paper's lunar runs are noiseless).
+parabola_uniform: {kind: parabola, noise_model: uniform, noise_variance: 0.02}
+townsend_coarse_uniform: {kind: townsend, dx: 0.25, noise_model: uniform, noise_variance: 0.02}
+
+lunar_6km_uniform:
+  kind: raster
+  raster: Shoemaker_250mLAMP-OnOffRatio.tif
+  band: 1
+  crs: "+proj=stere +lat_0=-90 +lon_0=0 +k=1 +x_0=0 +y_0=0 +R=1737400 +units=m +no_defs"
+  centre: mean_3d
+  half_width_km: 3.0
+  dem: Shoemaker_LOLA_240m_DEM.tif
+  noise_model: uniform
+  noise_variance: 0.02

@@ -27,6 +27,24 @@ MOON_SOUTH_POLAR_STEREO = (
 )
 
 
+def parabola(x1: np.ndarray, x2: np.ndarray) -> np.ndarray:
+    """Convex bowl, minimum 0 at the origin."""
+    return x1**2 + x2**2
+
+
+def townsend(x1: np.ndarray, x2: np.ndarray) -> np.ndarray:
+    """The Townsend function: smooth, many local minima."""
+    return -(np.cos((x1 - 0.1) * x2) ** 2) - x1 * np.sin(3 * x1 + x2)
+
+
+#: Each analytic benchmark: its formula, the half width of its square domain, and the
+#: paper's grid spacing (a catalog entry's ``dx`` may choose another).
+ANALYTIC: dict[str, tuple[Callable[[np.ndarray, np.ndarray], np.ndarray], float, float]] = {
+    "parabola": (parabola, 1.0, 0.1),
+    "townsend": (townsend, 2.5, 0.1),
+}
+
+
 class SurfaceError(ValueError):
     """A surface cannot be built; the message names the problem and the fix."""
 
@@ -51,6 +69,7 @@ class SurfaceSpec:
     centre_xy_m: tuple[float, float] | None = None
     dem_file: str | None = None
     max_missing_fraction: float = 0.0
+    dx: float | None = None  # an analytic benchmark's spacing; None: the paper's
 
     def __post_init__(self) -> None:
         if self.noise_model not in NOISE_MODELS:
@@ -72,6 +91,20 @@ class SurfaceSpec:
             raise SurfaceError(f"surface {self.name!r}: size_km must be > 0, got {self.size_km}")
         if self.kind == "raster" and not self.raster_file:
             raise SurfaceError(f"surface {self.name!r}: a raster surface needs its raster file")
+        if self.kind != "raster":
+            _, half_width, _ = ANALYTIC[self.kind]
+            cells = 2 * half_width / self.spacing
+            if not (np.isfinite(cells) and abs(cells - round(cells)) < 1e-9 and cells >= 1):
+                raise SurfaceError(
+                    f"surface {self.name!r}: dx {self.dx} does not divide the side "
+                    f"{2 * half_width:g} of the {self.kind} grid into whole cells: use e.g. "
+                    f"{ANALYTIC[self.kind][2]} or 0.25"
+                )
+
+    @property
+    def spacing(self) -> float:
+        """The grid spacing of an analytic benchmark: ``dx``, else the paper's."""
+        return self.dx if self.dx is not None else ANALYTIC[self.kind][2]
 
     @property
     def is_raster(self) -> bool:
@@ -143,12 +176,23 @@ def spec_from_entry(name: str, entry: Mapping[str, object]) -> SurfaceSpec:
         centre_xy_m=centre_xy,
         dem_file=entry.get("dem"),  # type: ignore[arg-type]
         max_missing_fraction=float(entry.get("max_missing_fraction", 0.0)),  # type: ignore[arg-type]
+        dx=float(entry["dx"]) if "dx" in entry else None,  # type: ignore[arg-type]
     )
 
 
 def load_catalog(extra: Mapping[str, Mapping[str, object]] | None = None) -> dict[str, SurfaceSpec]:
-    """Every surface of the catalog (the shipped file, ``extra`` merged over it), by name."""
-    return {name: spec_from_entry(name, entry) for name, entry in catalog_entries(extra).items()}
+    """Every surface of the catalog (the shipped file, ``extra`` merged over it), by name;
+    an entry the schema lets through but that cannot be built (e.g. a ``dx`` that does not
+    divide the grid) is a :class:`CatalogError` too."""
+    specs = {}
+    for name, entry in catalog_entries(extra).items():
+        try:
+            specs[name] = spec_from_entry(name, entry)
+        except CatalogError:
+            raise
+        except SurfaceError as err:
+            raise CatalogError(f"catalog: {err}") from None
+    return specs
 
 
 #: The shipped catalog: the paper's six surfaces (docs/algorithm.md "Surfaces").
@@ -213,22 +257,6 @@ def _axis(lo: float, hi: float, dx: float) -> np.ndarray:
     return np.round(np.linspace(lo, hi, n), 12)
 
 
-def parabola(x1: np.ndarray, x2: np.ndarray) -> np.ndarray:
-    """Convex bowl, minimum 0 at the origin."""
-    return x1**2 + x2**2
-
-
-def townsend(x1: np.ndarray, x2: np.ndarray) -> np.ndarray:
-    """The Townsend function: smooth, many local minima."""
-    return -(np.cos((x1 - 0.1) * x2) ** 2) - x1 * np.sin(3 * x1 + x2)
-
-
-ANALYTIC: dict[str, tuple[Callable[[np.ndarray, np.ndarray], np.ndarray], float, float]] = {
-    "parabola": (parabola, 1.0, 0.1),
-    "townsend": (townsend, 2.5, 0.1),
-}
-
-
 #: The LAMP product's pixel (km), with which :func:`nominal_cells` counts a raster crop.
 LAMP_PIXEL_KM = 0.25
 
@@ -240,8 +268,8 @@ def nominal_cells(spec: SurfaceSpec) -> int:
     if spec.kind == "raster":
         per_side = round(spec.size_km / LAMP_PIXEL_KM) + 1
     else:
-        _, half_width, dx = ANALYTIC[spec.kind]
-        per_side = round(2 * half_width / dx) + 1
+        _, half_width, _ = ANALYTIC[spec.kind]
+        per_side = round(2 * half_width / spec.spacing) + 1
     return per_side**2
 
 
@@ -250,8 +278,9 @@ def build_surface(spec: SurfaceSpec, raw_files: dict[str, Path] | None = None) -
     (``raw_files["lamp"]`` the mapped field, ``raw_files["dem"]`` the DEM if any)."""
     if spec.is_raster:
         return _raster_surface(spec, raw_files or {})
-    formula, half_width, dx = ANALYTIC[spec.kind]
-    grid = Grid(_axis(-half_width, half_width, dx), _axis(-half_width, half_width, dx))
+    formula, half_width, _ = ANALYTIC[spec.kind]
+    axis = _axis(-half_width, half_width, spec.spacing)
+    grid = Grid(axis, axis)
     truth = formula(grid.coords[:, 0], grid.coords[:, 1])
     return Surface(
         spec.name,
