@@ -11,6 +11,7 @@ import pandas as pd
 import pytest
 from workflow_runs import snakemake
 
+from gpal.causes import CAUSES
 from gpal.report import (
     CLAIMS,
     NOT,
@@ -45,10 +46,29 @@ def test_report_has_one_section_per_surface_and_the_claim_table(report_run):
 
 def test_report_csv_twin_matches_the_claims(report_run):
     table = pd.read_csv(report_run / "results" / "reproduction.csv")
-    assert list(table.columns) == ["surface", "claim", "paper", "ours", "verdict", "reason"]
+    assert list(table.columns) == [
+        "surface", "claim", "paper", "ours", "verdict", "reason", "cause", "evidence"
+    ]  # fmt: skip
     assert set(table.verdict) <= {REPRODUCED, PARTLY, NOT, NOT_RUN}
     expected = [c.text for c in CLAIMS if c.surface in {"parabola_noisy", "lunar_3km", "all"}]
     assert table.claim.tolist() == expected
+
+
+def test_every_claim_not_reproduced_has_one_of_the_four_causes_and_its_figure(report_run):
+    table = pd.read_csv(report_run / "results" / "reproduction.csv", keep_default_na=False)
+    missed = table[table.verdict.isin([PARTLY, NOT])]
+    assert len(missed) > 0
+    assert set(missed.cause) <= set(CAUSES) and (missed.evidence.str.len() > 20).all()
+    for row in missed[missed.cause == "unexplained"].itertuples():
+        assert row.evidence.startswith("checked: ") and "published-definition" in row.evidence
+    assert (table[~table.verdict.isin([PARTLY, NOT])].cause == "").all()
+    second = (report_run / "results" / "reproduction_headline.txt").read_text().splitlines()[1]
+    counts = missed.cause.value_counts()
+    assert second == (
+        f"Causes of the {len(missed)} claims not reproduced (measured, see the table): "
+        + ", ".join(f"{cause} {counts.get(cause, 0)}" for cause in CAUSES)
+        + "."
+    )
 
 
 def test_headline_counts_are_those_of_the_table(report_run):

@@ -1,46 +1,64 @@
-"""The reproduction report: the paper's claims beside what this pipeline measured.
+"""The reproduction report: the seed paper's claims beside what this pipeline measured.
 
 Every claim below carries the paper's own wording and quoted values (the only things
-typed by hand); every other number is computed from ``results/gpal.duckdb``. Verdict
-rules, applied the same way to every claim:
+typed by hand); every other number is computed from ``results/gpal.duckdb``. The verdict
+rules are those of :mod:`gpal.checks`, applied the same way to every claim.
 
-* a quoted range: *reproduced* if our median lies inside it, *partly* if our
-  min-max range overlaps it, *not* otherwise (also *not* if no trial converged);
-* a rate ("all", "100 %", "never"): *reproduced* if it holds for every named
-  configuration, *partly* if for at least half of them, *not* otherwise;
-* a comparison ("less than every other"): on medians, *reproduced* if it holds
-  against every competitor, *partly* if against at least half, *not* otherwise.
-
-The reason column adds, where it explains a gap, the value under the authors'
-script definitions (``compat_metrics``: RMSE over unvisited cells, squared-step
-distance, their convergence rule; docs/algorithm.md D3, D4, D10).
+The reason column adds, where it explains a gap, the value under the authors' script
+definitions (``compat_metrics``: RMSE over unvisited cells, squared-step distance, their
+convergence rule; docs/algorithm.md D3, D4, D10). A claim not reproduced gets a measured
+cause (:mod:`gpal.causes`): the claim recomputed under those definitions in every
+combination, on the noiseless twin of a noisy surface (D2), and the bootstrap interval
+of our statistic over our seeds.
 """
 
 from __future__ import annotations
 
-import base64
-import html
+import itertools
 import json
-import re
-from collections.abc import Callable, Iterable, Sequence
-from dataclasses import dataclass
+from collections.abc import Sequence
 from pathlib import Path
 
 import duckdb
 import numpy as np
 import pandas as pd
 
+from gpal.causes import CAUSES, Statistic, of_summaries
+from gpal.checks import (
+    NOT,
+    NOT_RUN,
+    PARTLY,
+    REPRODUCED,
+    Check,
+    Claim,
+    Config,
+    Definitions,
+    Design,
+    Outcome,
+    Results,
+    describe,
+    explain,
+    in_range,
+    lowest,
+    only,
+    range_verdict,
+    rates,
+    ratio_range,
+    share_verdict,
+)
 from gpal.database import connect_read_only
 from gpal.files import atomic_path, write_text
+from gpal.pages import Part, markdown, render_html
 
-REPRODUCED, PARTLY, NOT, NOT_RUN = "reproduced", "partly", "not", "not run"
-Config = tuple[str, str]  # (strategy, horizon)
+__all__ = ["CLAIMS", "NOT", "NOT_RUN", "PARTLY", "REPRODUCED", "SURFACE_TITLES", "range_verdict"]
+
 BLIND: tuple[Config, ...] = (
     ("spiral", "1"), ("spiral", "2"), ("spiral", "4"),
     ("boustrophedon", "1"), ("boustrophedon", "2"), ("boustrophedon", "5"),
     ("boustrophedon", "10"),
 )  # fmt: skip
 GPAL: tuple[Config, ...] = (("gpal", "1"), ("gpal", "3"), ("gpal", "global"))
+EVERYONE: tuple[Config, ...] = (*BLIND, *GPAL)
 NN, LOCAL, GLOBAL = GPAL
 LABELS = {"1": "NN", "3": "local", "global": "global"}
 
@@ -52,237 +70,37 @@ def label(config: Config) -> str:
     return f"{strategy} {horizon} dx"
 
 
-@dataclass(frozen=True)
-class Outcome:
-    ours: str
-    verdict: str
-    reason: str
-
-
-ABSENT = Outcome("not run", NOT_RUN, "the configuration is not in this run's config")
-
-
-@dataclass(frozen=True)
-class Claim:
-    """One checkable statement of the paper, and how to check it."""
-
-    surface: str
-    text: str  # the paper's wording
-    paper: str  # the paper's value or range, as quoted
-    check: Callable[[Results], Outcome]
-
-
-class Results:
-    """Per-trial metrics (ours and the scripts' definitions) of one database."""
-
-    def __init__(self, con: duckdb.DuckDBPyConnection) -> None:
-        self.trials = con.execute(
-            "SELECT * FROM metrics JOIN compat_metrics USING (surface, strategy, horizon, seed)"
-        ).df()
-        self.trials["found_minimum"] = self.trials["min_error"].abs() < 1e-9
-
-    def has(self, surface: str) -> bool:
-        return bool((self.trials.surface == surface).any())
-
-    def rows(self, surface: str, config: Config) -> pd.DataFrame:
-        t = self.trials
-        return t[(t.surface == surface) & (t.strategy == config[0]) & (t.horizon == config[1])]
-
-    def present(self, surface: str, configs: Iterable[Config]) -> list[Config]:
-        return [c for c in configs if len(self.rows(surface, c))]
-
-    def values(self, surface: str, config: Config, column: str) -> np.ndarray:
-        """Non-null values of ``column`` (convergence metrics exist only if converged)."""
-        return self.rows(surface, config)[column].dropna().to_numpy(dtype=float)
-
-    def median(self, surface: str, config: Config, column: str) -> float:
-        v = self.values(surface, config, column)
-        return float(np.median(v)) if v.size else float("nan")
-
-    def rate(self, surface: str, config: Config, column: str = "converged") -> float:
-        rows = self.rows(surface, config)
-        return float(rows[column].astype(bool).mean()) if len(rows) else float("nan")
-
-
-def describe(values: np.ndarray, scale: float = 1.0, unit: str = "") -> str:
-    """'median m (min-max, n)' of ``values * scale``."""
-    if values.size == 0:
-        return "none converged"
-    v = values * scale
-    return f"{np.median(v):.3g}{unit} ({v.min():.3g}-{v.max():.3g}{unit}, n={v.size})"
-
-
-def range_verdict(values: np.ndarray, lo: float, hi: float) -> str:
-    if values.size == 0:
-        return NOT
-    if lo <= np.median(values) <= hi:
-        return REPRODUCED
-    return PARTLY if values.max() >= lo and values.min() <= hi else NOT
-
-
-def share_verdict(hits: Sequence[bool]) -> str:
-    if not hits:
-        return NOT
-    share = sum(hits) / len(hits)
-    return REPRODUCED if share == 1 else PARTLY if share >= 0.5 else NOT
-
-
-def in_range(
-    surface: str,
-    config: Config,
-    column: str,
-    lo: float,
-    hi: float,
-    scale: float = 1.0,
-    compat: str | None = None,
-    unit: str = "",
-) -> Callable[[Results], Outcome]:
-    """Our values of ``column`` for one configuration against the paper's [lo, hi]."""
-
-    def check(r: Results) -> Outcome:
-        if not len(r.rows(surface, config)):
-            return ABSENT
-        values = r.values(surface, config, column)
-        verdict = range_verdict(values * scale, lo, hi)
-        n = len(r.rows(surface, config))
-        reason = f"{100 * r.rate(surface, config):.0f}% of {n} trials converged"
-        if compat:
-            alt = r.values(surface, config, compat)
-            alt_verdict = range_verdict(alt * scale, lo, hi)
-            reason += (
-                f"; scripts' definitions: {describe(alt, scale, unit)}, which would be "
-                f"'{alt_verdict}'"
-            )
-        return Outcome(describe(values, scale, unit), verdict, reason)
-
-    return check
-
-
-def rates(
-    surface: str, configs: Sequence[Config], want: float, column: str = "converged"
-) -> Callable[[Results], Outcome]:
-    """Every configuration's rate of ``column`` equals ``want`` (1 = always, 0 = never)."""
-
-    def check(r: Results) -> Outcome:
-        present = r.present(surface, configs)
-        if not present:
-            return ABSENT
-        got = {c: r.rate(surface, c, column) for c in present}
-        ours = ", ".join(f"{label(c)} {100 * v:.0f}%" for c, v in got.items())
-        compat = ", ".join(
-            f"{label(c)} {100 * r.rate(surface, c, 'compat_converged'):.0f}%" for c in present
-        )
-        reason = f"scripts' convergence rule: {compat}" if column == "converged" else ""
-        return Outcome(ours, share_verdict([abs(v - want) < 1e-9 for v in got.values()]), reason)
-
-    return check
-
-
-def only(
-    surface: str, winners: Sequence[Config], column: str = "converged", full: bool = True
-) -> Callable[[Results], Outcome]:
-    """Only ``winners`` have the property: with ``full``, winners always (rate 1) and
-    the others not always (rate < 1); without, winners sometimes and the others never."""
-
-    def check(r: Results) -> Outcome:
-        everyone = r.present(surface, (*BLIND, *GPAL))
-        got = {c: r.rate(surface, c, column) for c in everyone}
-        hits = [
-            (got[c] == 1.0 if full else got[c] > 0)
-            if c in winners
-            else (got[c] < 1.0 if full else got[c] == 0)
-            for c in everyone
-        ]
-        ours = ", ".join(f"{label(c)} {100 * v:.0f}%" for c, v in got.items())
-        return Outcome(
-            ours, share_verdict(hits), f"{sum(hits)} of {len(hits)} configurations as claimed"
-        )
-
-    return check
-
-
-def lowest(
-    surface: str, target: Config, column: str, rivals: Sequence[Config], compat: str | None = None
-) -> Callable[[Results], Outcome]:
-    """The target's median ``column`` is below each rival's (rivals without a value are
-    skipped: a configuration that never converged has no convergence metric)."""
-
-    def check(r: Results) -> Outcome:
-        if not len(r.rows(surface, target)):
-            return ABSENT
-        mine = r.median(surface, target, column)
-        others = {
-            c: r.median(surface, c, column) for c in r.present(surface, rivals) if c != target
-        }
-        others = {c: v for c, v in others.items() if np.isfinite(v)}
-        if not np.isfinite(mine):
-            return Outcome(f"{label(target)}: none converged", NOT, "no value to compare")
-        hits = [mine < v for v in others.values()]
-        beaten_by = [label(c) for c, v in others.items() if v <= mine]
-        ours = f"{label(target)} median {mine:.3g}; best rival " + (
-            f"{min(others.values()):.3g}" if others else "none"
-        )
-        reason = (
-            "lower than every rival" if not beaten_by else f"not lower than {', '.join(beaten_by)}"
-        )
-        if compat:
-            alt = r.median(surface, target, compat)
-            alt_others = [r.median(surface, c, compat) for c in others]
-            wins = sum(alt < v for v in alt_others if np.isfinite(v))
-            reason += f"; scripts' definitions: lower than {wins} of {len(alt_others)}"
-        return Outcome(ours, share_verdict(hits), reason)
-
-    return check
-
-
-def ratio_range(
-    surface: str,
-    target: Config,
-    rivals: Sequence[Config],
-    column: str,
-    lo: float,
-    hi: float,
-    minus_one: bool = False,
-) -> Callable[[Results], Outcome]:
-    """Ratios of the target's median ``column`` to each converged rival's median, in %."""
-
-    def check(r: Results) -> Outcome:
-        if not len(r.rows(surface, target)):
-            return ABSENT
-        mine = r.median(surface, target, column)
-        ratios = []
-        for rival in r.present(surface, rivals):
-            theirs = r.median(surface, rival, column)
-            if np.isfinite(theirs) and theirs > 0 and np.isfinite(mine):
-                ratios.append(100 * (mine / theirs - (1 if minus_one else 0)))
-        values = np.asarray(ratios)
-        return Outcome(
-            describe(values, unit="%"),
-            range_verdict(values, lo, hi),
-            f"{values.size} converged rival configuration(s)",
-        )
-
-    return check
-
-
-def noise_penalty(lo: float, hi: float) -> Callable[[Results], Outcome]:
+def noise_penalty(lo: float, hi: float) -> Check:
     """Median converged RMSE, noisy minus noiseless parabola, per GPAL horizon."""
+    column = "rmse_at_converge"
 
     def check(r: Results) -> Outcome:
         deltas = np.asarray(
-            [
-                r.median("parabola_noisy", c, "rmse_at_converge")
-                - r.median("parabola", c, "rmse_at_converge")
-                for c in GPAL
-            ]
+            [r.median("parabola_noisy", c, column) - r.median("parabola", c, column) for c in GPAL]
         )
         deltas = deltas[np.isfinite(deltas)]
         return Outcome(describe(deltas), range_verdict(deltas, lo, hi), "per GPAL horizon, medians")
 
-    return check
+    def statistic(r: Results) -> Statistic | None:
+        pairs = [
+            (r.values("parabola_noisy", c, column), r.values("parabola", c, column)) for c in GPAL
+        ]
+        pairs = [(noisy, clean) for noisy, clean in pairs if noisy.size and clean.size]
+        if not pairs:
+            return None
+        what = "median over GPAL horizons of the noisy minus the noiseless median RMSE"
+        samples = tuple(sample for pair in pairs for sample in pair)
+        return Statistic(what, samples, of_summaries(median_of_pair_differences, "median"), lo, hi)
+
+    return Check(check, statistic)
 
 
-def identical_blind(surface: str) -> Callable[[Results], Outcome]:
+def median_of_pair_differences(summaries: list[np.ndarray]) -> np.ndarray:
+    """The median of summaries[0] - summaries[1], summaries[2] - summaries[3], ..."""
+    return np.median(np.stack(summaries[0::2]) - np.stack(summaries[1::2]), axis=0)
+
+
+def identical_blind(surface: str) -> Check:
     """Science-blind trials of one configuration give the same metrics for every seed."""
 
     def check(r: Results) -> Outcome:
@@ -296,17 +114,20 @@ def identical_blind(surface: str) -> Callable[[Results], Outcome]:
             "a fixed path on a noiseless surface gives the same data for every seed",
         )
 
-    return check
+    return Check(check)
 
 
-def horizon_trend() -> Callable[[Results], Outcome]:
+TREND_COLUMNS = ("samples_to_converge", "distance_to_converge", "rmse_at_converge")
+
+
+def horizon_trend() -> Check:
     """Per surface: GPAL NN beats local, and local beats global, in median samples,
     distance and RMSE until convergence."""
 
     def check(r: Results) -> Outcome:
         hits, notes = [], []
         for surface in sorted(r.trials.surface.unique()):
-            for column in ("samples_to_converge", "distance_to_converge", "rmse_at_converge"):
+            for column in TREND_COLUMNS:
                 med = [r.median(surface, c, column) for c in GPAL]
                 if all(np.isfinite(med)):
                     hits.append(med[0] <= med[1] <= med[2])
@@ -315,10 +136,28 @@ def horizon_trend() -> Callable[[Results], Outcome]:
         ours = f"NN <= local <= global in {sum(hits)} of {len(hits)} (surface, metric) pairs"
         return Outcome(ours, share_verdict(hits), "fails: " + ", ".join(notes) if notes else "")
 
-    return check
+    def statistic(r: Results) -> Statistic | None:
+        samples = []
+        for surface in sorted(r.trials.surface.unique()):
+            for column in TREND_COLUMNS:
+                triple = [r.values(surface, c, column) for c in GPAL]
+                if all(v.size for v in triple):
+                    samples += triple
+        if not samples:
+            return None
+        what = "share of (surface, metric) pairs with NN <= local <= global"
+        return Statistic(what, tuple(samples), of_summaries(ordered_share, "median"), 1.0, 1.0)
+
+    return Check(check, statistic)
 
 
-def gpal_vs_blind() -> Callable[[Results], Outcome]:
+def ordered_share(summaries: list[np.ndarray]) -> np.ndarray:
+    """The share of consecutive triples (a, b, c) of summaries with a <= b <= c."""
+    a, b, c = (np.stack(summaries[k::3]) for k in range(3))
+    return np.mean((a <= b) & (b <= c), axis=0)
+
+
+def gpal_vs_blind() -> Check:
     """GPAL configurations converge and find the minimum more often than science-blind."""
 
     def check(r: Results) -> Outcome:
@@ -334,7 +173,7 @@ def gpal_vs_blind() -> Callable[[Results], Outcome]:
         )
         return Outcome(ours, share_verdict(hits), "over all surfaces")
 
-    return check
+    return Check(check)
 
 
 SAMPLES, DISTANCE, RMSE = "samples_to_converge", "distance_to_converge", "rmse_at_converge"
@@ -375,7 +214,7 @@ CLAIMS: tuple[Claim, ...] = (
           "100 % of trials", rates("parabola_noisy", (*BLIND, *GPAL), 1.0, column="found_minimum")),
     # noiseless Townsend
     Claim("townsend", "Only the GPAL local exploration strategy converged in 100% of the trials.",
-          "local 100 %, others < 100 %", only("townsend", (LOCAL,))),
+          "local 100 %, others < 100 %", only("townsend", (LOCAL,), EVERYONE)),
     Claim("townsend", "The global GPAL exploration strategy never converged.", "0 %",
           rates("townsend", (GLOBAL,), 0.0)),
     Claim("townsend", "Spiral and Boustrephedon converge in the 2Δx trial", "2 dx converge",
@@ -395,7 +234,8 @@ CLAIMS: tuple[Claim, ...] = (
     Claim("townsend_noisy", "the GPAL local strategy consistently converges 100% of the time",
           "100 %", rates("townsend_noisy", (LOCAL,), 1.0)),
     Claim("townsend_noisy", "Only the local GPAL strategy can precisely locate the global minimum.",
-          "only local", only("townsend_noisy", (LOCAL,), column="found_minimum", full=False)),
+          "only local",
+          only("townsend_noisy", (LOCAL,), EVERYONE, column="found_minimum", full=False)),
     # lunar 3 km
     Claim("lunar_3km", "the NN strategy requires 35 – 66 samples (20% - 39%) to converge",
           "35-66 samples", in_range("lunar_3km", NN, SAMPLES, 35, 66, compat=C_SAMPLES)),
@@ -408,10 +248,10 @@ CLAIMS: tuple[Claim, ...] = (
           ratio_range("lunar_3km", NN, (LOCAL,), DISTANCE, -54, -17, minus_one=True)),
     Claim("lunar_3km", "the only science-blind method to converge is the spiral method for fine "
           "resolution maps (1Δx and 2Δx)", "spiral 1, 2 dx only",
-          only("lunar_3km", (("spiral", "1"), ("spiral", "2"), *GPAL), full=False)),
+          only("lunar_3km", (("spiral", "1"), ("spiral", "2"), *GPAL), EVERYONE, full=False)),
     Claim("lunar_3km", "the GPAL strategies can consistently identify the global minimum location, "
           "whereas the science-blind strategies cannot.", "GPAL yes, blind no",
-          only("lunar_3km", GPAL, column="found_minimum")),
+          only("lunar_3km", GPAL, EVERYONE, column="found_minimum")),
     Claim("lunar_3km", "The NN strategy converged to RMS error values lower than the local "
           "strategy.", "NN < local", lowest("lunar_3km", NN, RMSE, (LOCAL,), compat=C_RMSE)),
     # lunar 6 km
@@ -448,14 +288,107 @@ SURFACE_TITLES = {
 }
 
 
+def script_definitions() -> Definitions:
+    """Our convergence metrics under every combination of the scripts' definitions
+    (label -> our column -> the column holding it under them, in ``compat_metrics``):
+    their convergence rule picks the index (D10), distance sums squared steps (D4), and
+    RMSE is taken over the unvisited cells (D3). Simplest first: D4 alone is the scripts'
+    squared-step distance at our convergence index, D10 alone our distance at theirs."""
+    names = {
+        "D3": "RMSE over the unvisited cells",
+        "D4": "distance as summed squared steps",
+        "D10": "the scripts' convergence rule",
+    }
+    distance = {
+        (False, False): "distance_to_converge",
+        (False, True): "distance_sq_at_converge",
+        (True, False): "compat_distance_euclid",
+        (True, True): "compat_distance",
+    }
+    rmse = {
+        (False, False): "rmse_at_converge",
+        (False, True): "rmse_unvisited_at_converge",
+        (True, False): "compat_rmse_true",
+        (True, True): "compat_rmse",
+    }
+    index = {"converged": "compat_converged", SAMPLES: "compat_samples"}
+    index["fraction_to_converge"] = "compat_fraction"
+    variants = []
+    for size in (1, 2, 3):
+        for chosen in itertools.combinations(("D3", "D4", "D10"), size):
+            d3, d4, d10 = ("D3" in chosen), ("D4" in chosen), ("D10" in chosen)
+            columns = {DISTANCE: distance[d10, d4], RMSE: rmse[d10, d3], **(index if d10 else {})}
+            label_ = " + ".join(chosen) + f" ({'; '.join(names[d] for d in chosen)})"
+            variants.append((label_, columns))
+    return variants
+
+
+#: Surfaces whose claims may be explained by the scripts' "noisy" runs that trained on
+#: the noiseless truth (docs/algorithm.md D2): the noiseless twin stands in for them.
+NOISELESS_TWINS = {"parabola_noisy": "parabola", "townsend_noisy": "townsend"}
+
+
+def twin_designs(surface: str, results: Results) -> list[Design]:
+    """The D2 re-check of a claim on a noisy surface, if its noiseless twin was run."""
+    twin = NOISELESS_TWINS.get(surface)
+    if twin is None or not results.has(twin):
+        return []
+
+    def on_twin(r: Results) -> Results:
+        return r.with_twin(surface, twin)
+
+    label_ = f"D2 (the scripts' noisy runs trained on the noiseless truth): on {twin}'s trials"
+    return [Design(label_, transform=on_twin)]
+
+
+def crop_facts(con: duckdb.DuckDBPyConnection) -> dict[str, str]:
+    """Per raster surface, what rules its data out as a cause: the crop (cells and LAMP
+    range, docs/algorithm.md "Lunar crop") and that the GP sees no elevation."""
+    rows = con.execute(
+        "SELECT surface, cells, truth_min, truth_max FROM surfaces WHERE field LIKE 'LAMP%'"
+    ).fetchall()
+    return {
+        surface: (
+            f"data: the crop holds {cells} cells, LAMP {low:.4f}-{high:.4f}; the 240 m DEM "
+            "(the paper's 5 m one is not public) only places figures, the GP sees (x1, x2)"
+        )
+        for surface, cells, low, high in rows
+    }
+
+
+def seed_results(con: duckdb.DuckDBPyConnection) -> Results:
+    """Per-trial metrics, ours and under the scripts' definitions, of one database."""
+    trials = con.execute(
+        "SELECT * FROM metrics JOIN compat_metrics USING (surface, strategy, horizon, seed)"
+    ).df()
+    trials["found_minimum"] = trials["min_error"].abs() < 1e-9
+    return Results(trials, label)
+
+
+CLAIM_COLUMNS = ["surface", "claim", "paper", "ours", "verdict", "reason", "cause", "evidence"]
+
+
 def evaluate(con: duckdb.DuckDBPyConnection) -> pd.DataFrame:
-    """One row per claim whose surface is in the database: claim, paper, ours, verdict."""
-    results = Results(con)
+    """One row per claim whose surface is in the database: claim, paper, ours, verdict,
+    and for a claim not reproduced its cause and the computed figure behind it."""
+    results = seed_results(con)
+    definitions = script_definitions()
+    facts = crop_facts(con)
     rows = []
     for claim in CLAIMS:
         if claim.surface != "all" and not results.has(claim.surface):
             continue
         outcome = claim.check(results)
+        cause, evidence = "", ""
+        if outcome.verdict in (PARTLY, NOT):
+            found = explain(
+                claim,
+                results,
+                definitions,
+                twin_designs(claim.surface, results),
+                facts.get(claim.surface, ""),
+            )
+            cause, evidence = found.kind, found.evidence
         rows.append(
             {
                 "surface": claim.surface,
@@ -464,9 +397,19 @@ def evaluate(con: duckdb.DuckDBPyConnection) -> pd.DataFrame:
                 "ours": outcome.ours,
                 "verdict": outcome.verdict,
                 "reason": outcome.reason,
+                "cause": cause,
+                "evidence": evidence,
             }
         )
-    return pd.DataFrame(rows, columns=["surface", "claim", "paper", "ours", "verdict", "reason"])
+    return pd.DataFrame(rows, columns=CLAIM_COLUMNS)
+
+
+def cause_line(claims: pd.DataFrame) -> str:
+    """The headline's count of the causes among the claims not reproduced."""
+    missed = claims[claims.verdict.isin((PARTLY, NOT))]
+    counts = missed.cause.value_counts()
+    listed = ", ".join(f"{cause} {counts.get(cause, 0)}" for cause in CAUSES)
+    return f"Causes of the {len(missed)} claims not reproduced (measured, see the table): {listed}."
 
 
 TRUTH_FREE_SQL = """
@@ -493,7 +436,7 @@ def headline(
     fit_modes: str,
     unchecked: Sequence[str] = (),
 ) -> list[str]:
-    """Three lines that summarise the report (regenerated with it); ``unchecked`` names
+    """Four lines that summarise the report (regenerated with it); ``unchecked`` names
     the paper's surfaces this run has no trials of, whose claims are left out."""
     claims = claims[claims.verdict != NOT_RUN]
     left_out = (
@@ -515,6 +458,7 @@ def headline(
         f"Of {len(claims)} checkable claims, {counts.get(REPRODUCED, 0)} reproduced, "
         f"{counts.get(PARTLY, 0)} partly, {counts.get(NOT, 0)} not "
         f"({n_trials} trials, GP fit mode {fit_modes}, no parameter tuned){left_out}.",
+        cause_line(claims),
         f"Best reproduced: {SURFACE_TITLES.get(best, best)} "
         f"({100 * per_surface.get(best, 0):.0f}% of its claims); weakest: "
         f"{SURFACE_TITLES.get(worst, worst)} ({100 * per_surface.get(worst, 0):.0f}%).",
@@ -532,98 +476,25 @@ CONVERGED_TEXT = (
     "e0 > ef. Samples, distance and RMSE until convergence are those of the first settled "
     "model; a trial that never settled has none."
 )
+#: How the report says why a claim is not reproduced (src/gpal/causes.py).
+CAUSE_TEXT = (
+    "A claim not reproduced (*partly* or *not*) gets a *cause*, the first of these that a "
+    "figure computed from this database supports (column *evidence*): *definition*, the "
+    "claim recomputed under the authors' script definitions (D3 unvisited-cell RMSE, D4 "
+    "squared-step distance, D10 their convergence rule, alone and combined; "
+    "docs/algorithm.md) is reproduced; *design*, it is reproduced under a documented "
+    "difference of data or design (D2: the noiseless twin's trials for a noisy surface); "
+    "*spread*, the paper's value lies inside the bootstrap 95 % interval of our statistic "
+    "over our seeds (never claimed for a sample of fewer than 3 distinct values, nor for "
+    "a rate of yes/no outcomes), so with the paper's 2 and 6 trials the claim cannot be "
+    "told apart from ours; *unexplained*, none of these (the evidence says what was "
+    "checked). No verdict is changed by its cause."
+)
 BEST_TRIAL_TEXT = (
     "The *best trial* of a strategy on a surface (example figures, animations) is a "
     "converged one if any converged, with the lowest RMSE upon convergence (else the "
     "lowest final RMSE), ties broken by the smaller horizon, then the smaller seed."
 )
-
-
-@dataclass(frozen=True)
-class Part:
-    """One piece of the report: a heading, a paragraph, a bullet list, a table or a figure,
-    written once and rendered both as Markdown and as HTML."""
-
-    kind: str  # "h1", "h2", "p", "ul", "table", "img"
-    value: object
-
-
-def _md(parts: Sequence[Part]) -> str:
-    lines: list[str] = []
-    for part in parts:
-        if part.kind in ("h1", "h2"):
-            lines += [f"{'#' * int(part.kind[1])} {part.value}", ""]
-        elif part.kind == "p":
-            lines += [str(part.value), ""]
-        elif part.kind == "ul":
-            lines += [*[f"- {item}" for item in part.value], ""]  # type: ignore[attr-defined]
-        elif part.kind == "table":
-            lines += [part.value.to_markdown(index=False, floatfmt=".3g"), ""]  # type: ignore[attr-defined]
-        else:
-            lines += [f"![{Path(str(part.value)).stem}]({part.value})", ""]
-    return "\n".join(lines)
-
-
-HTML_STYLE = """
-body { font-family: sans-serif; margin: 1.5em; max-width: 80em; line-height: 1.4; }
-table { border-collapse: collapse; margin: 0.5em 0 1.5em; font-size: 0.9em; }
-th, td { border: 1px solid #bbb; padding: 0.25em 0.5em; vertical-align: top; text-align: left; }
-th { background: #eee; }
-td.verdict-reproduced { background: #d9f2d9; }
-td.verdict-partly { background: #fff2cc; }
-td.verdict-not { background: #f8d7da; }
-img { max-width: 100%; }
-"""
-
-
-def _html_text(text: str) -> str:
-    """Escaped text with Markdown's `code` and *emphasis* kept."""
-
-    out = html.escape(text, quote=False)
-    out = re.sub(r"`([^`]+)`", r"<code>\1</code>", out)
-    return re.sub(r"\*([^*]+)\*", r"<em>\1</em>", out)
-
-
-def _html_table(frame: pd.DataFrame) -> str:
-
-    head = "".join(f"<th>{html.escape(str(c))}</th>" for c in frame.columns)
-    rows = []
-    for row in frame.itertuples(index=False):
-        cells = []
-        for column, value in zip(frame.columns, row, strict=True):
-            text = f"{value:.3g}" if isinstance(value, float) else str(value)
-            css = f' class="verdict-{value}"' if column == "verdict" else ""
-            cells.append(f"<td{css}>{html.escape(text)}</td>")
-        rows.append(f"<tr>{''.join(cells)}</tr>")
-    return f"<table><thead><tr>{head}</tr></thead><tbody>{''.join(rows)}</tbody></table>"
-
-
-def render_html(parts: Sequence[Part], title: str, base: Path) -> str:
-    """A self-contained HTML page of ``parts``: figures (paths relative to ``base``) are
-    embedded as data URIs, so the page reads the same inside ``snakemake --report``."""
-
-    body = []
-    for part in parts:
-        if part.kind in ("h1", "h2"):
-            body.append(f"<{part.kind}>{_html_text(str(part.value))}</{part.kind}>")
-        elif part.kind == "p":
-            body.append(f"<p>{_html_text(str(part.value))}</p>")
-        elif part.kind == "ul":
-            items = "".join(f"<li>{_html_text(str(i))}</li>" for i in part.value)  # type: ignore[attr-defined]
-            body.append(f"<ul>{items}</ul>")
-        elif part.kind == "table":
-            body.append(_html_table(part.value))  # type: ignore[arg-type]
-        else:
-            figure = base / str(part.value)
-            if figure.exists():
-                data = base64.b64encode(figure.read_bytes()).decode()
-                body.append(f'<p><img alt="{figure.stem}" src="data:image/png;base64,{data}"></p>')
-            else:
-                body.append(f"<p>(figure {part.value} not drawn in this run)</p>")
-    return (
-        f'<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8"><title>{title}</title>'
-        f"<style>{HTML_STYLE}</style></head><body>\n" + "\n".join(body) + "\n</body></html>\n"
-    )
 
 
 def run_facts(con: duckdb.DuckDBPyConnection) -> dict[str, object]:
@@ -650,7 +521,7 @@ def write_report(
     out_html: Path | None = None,
     out_facts: Path | None = None,
 ) -> None:
-    """Write the Markdown report, its CSV twin and the three-line headline; with
+    """Write the Markdown report, its CSV twin and the four-line headline; with
     ``out_html`` the same report as a self-contained HTML page (for ``snakemake
     --report``), with ``out_facts`` the run's facts as JSON (for the report's landing
     text)."""
@@ -673,10 +544,11 @@ def write_report(
             f"GP fit mode {modes}, commit {facts['commit']}, database built {facts['date']}."
             " Every number below is computed from the database; only the paper's quoted "
             "values (column *paper*, with the paper's wording in *claim*) are typed. Verdict "
-            "rules: see `src/gpal/report.py`.",
+            "rules: see `src/gpal/checks.py`.",
         ),
         Part("ul", lines),
         Part("p", CONVERGED_TEXT),
+        Part("p", CAUSE_TEXT),
     ]
     for surface, title in SURFACE_TITLES.items():
         section = claims[claims.surface == surface].drop(columns="surface")
@@ -694,7 +566,7 @@ def write_report(
         ),
         Part("table", loo),
     ]
-    write_text(out_md, _md(parts))
+    write_text(out_md, markdown(parts))
     if out_html is not None:
         write_text(out_html, render_html(parts, "Reproduction report", Path(out_md).parent))
     if out_facts is not None:

@@ -1,0 +1,101 @@
+"""Report pages: a document written once as a list of parts, rendered as Markdown and as
+a self-contained HTML page (figures embedded, so the page reads the same inside
+``snakemake --report``)."""
+
+from __future__ import annotations
+
+import base64
+import html
+import re
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import pandas as pd
+
+
+@dataclass(frozen=True)
+class Part:
+    """One piece of the report: a heading, a paragraph, a bullet list, a table or a figure,
+    written once and rendered both as Markdown and as HTML."""
+
+    kind: str  # "h1", "h2", "p", "ul", "table", "img"
+    value: object
+
+
+def markdown(parts: Sequence[Part]) -> str:
+    lines: list[str] = []
+    for part in parts:
+        if part.kind in ("h1", "h2"):
+            lines += [f"{'#' * int(part.kind[1])} {part.value}", ""]
+        elif part.kind == "p":
+            lines += [str(part.value), ""]
+        elif part.kind == "ul":
+            lines += [*[f"- {item}" for item in part.value], ""]  # type: ignore[attr-defined]
+        elif part.kind == "table":
+            lines += [part.value.to_markdown(index=False, floatfmt=".3g"), ""]  # type: ignore[attr-defined]
+        else:
+            lines += [f"![{Path(str(part.value)).stem}]({part.value})", ""]
+    return "\n".join(lines)
+
+
+HTML_STYLE = """
+body { font-family: sans-serif; margin: 1.5em; max-width: 80em; line-height: 1.4; }
+table { border-collapse: collapse; margin: 0.5em 0 1.5em; font-size: 0.9em; }
+th, td { border: 1px solid #bbb; padding: 0.25em 0.5em; vertical-align: top; text-align: left; }
+th { background: #eee; }
+td.verdict-reproduced { background: #d9f2d9; }
+td.verdict-partly { background: #fff2cc; }
+td.verdict-not { background: #f8d7da; }
+img { max-width: 100%; }
+"""
+
+
+def _html_text(text: str) -> str:
+    """Escaped text with Markdown's `code` and *emphasis* kept."""
+
+    out = html.escape(text, quote=False)
+    out = re.sub(r"`([^`]+)`", r"<code>\1</code>", out)
+    return re.sub(r"\*([^*]+)\*", r"<em>\1</em>", out)
+
+
+def _html_table(frame: pd.DataFrame) -> str:
+
+    head = "".join(f"<th>{html.escape(str(c))}</th>" for c in frame.columns)
+    rows = []
+    for row in frame.itertuples(index=False):
+        cells = []
+        for column, value in zip(frame.columns, row, strict=True):
+            text = f"{value:.3g}" if isinstance(value, float) else str(value)
+            css = f' class="verdict-{value}"' if column == "verdict" else ""
+            cells.append(f"<td{css}>{html.escape(text)}</td>")
+        rows.append(f"<tr>{''.join(cells)}</tr>")
+    return f"<table><thead><tr>{head}</tr></thead><tbody>{''.join(rows)}</tbody></table>"
+
+
+def render_html(parts: Sequence[Part], title: str, base: Path) -> str:
+    """A self-contained HTML page of ``parts``: figures (paths relative to ``base``) are
+    embedded as data URIs, so the page reads the same inside ``snakemake --report``."""
+
+    body = []
+    for part in parts:
+        if part.kind in ("h1", "h2"):
+            body.append(f"<{part.kind}>{_html_text(str(part.value))}</{part.kind}>")
+        elif part.kind == "p":
+            body.append(f"<p>{_html_text(str(part.value))}</p>")
+        elif part.kind == "ul":
+            items = "".join(f"<li>{_html_text(str(i))}</li>" for i in part.value)  # type: ignore[attr-defined]
+            body.append(f"<ul>{items}</ul>")
+        elif part.kind == "table":
+            body.append(_html_table(part.value))  # type: ignore[arg-type]
+        else:
+            figure = base / str(part.value)
+            if figure.exists():
+                data = base64.b64encode(figure.read_bytes()).decode()
+                body.append(f'<p><img alt="{figure.stem}" src="data:image/png;base64,{data}"></p>')
+            else:
+                body.append(f"<p>(figure {part.value} not drawn in this run)</p>")
+    return (
+        f'<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8"><title>{title}</title>'
+        f"<style>{HTML_STYLE}</style></head><body>\n" + "\n".join(body) + "\n</body></html>\n"
+    )
