@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -19,6 +20,7 @@ import pytest
 from gpal.gp import FitSettings
 from gpal.grid import Grid
 from gpal.simulate import TrialConfig, run_trial
+from gpal.storage import TIMING_COLUMNS, trace_problem, write_trace
 from gpal.strategies import (
     REGISTRY,
     StepView,
@@ -389,10 +391,43 @@ def _check_moves(trace: pd.DataFrame, grid: Grid, horizon: int | None, jump: boo
     return fallbacks
 
 
+def _nearest(grid: Grid, prev: int, cell: int, visited: set[int]) -> bool:
+    """Whether ``cell`` is an unvisited cell nearest ``prev`` (the fallback every strategy
+    may take when its own rule has no cell to offer)."""
+    return grid.distance(prev, cell) == pytest.approx(_nearest_distance(grid, prev, visited))
+
+
+def _check_contract_moves(trace: pd.DataFrame, grid: Grid, horizon: int | None) -> None:
+    """The moves every science-driven strategy makes, whatever its rule: the initial walk
+    steps to an unvisited 8-neighbour (else the nearest unvisited cell); after it, each
+    move lands inside the horizon square around the rover, or on the nearest unvisited
+    cell."""
+    cells = trace["cell"].tolist()
+    for k in range(1, len(cells)):
+        prev, cell, visited = cells[k - 1], cells[k], set(cells[:k])
+        if trace["phase"].iloc[k] == "explore":
+            inside = cell in set(grid.within(prev, horizon).tolist())
+            assert inside or _nearest(grid, prev, cell, visited), f"move {k}: {prev} -> {cell}"
+        else:
+            free = set(grid.neighbours(prev).tolist()) - visited
+            assert cell in free if free else _nearest(grid, prev, cell, visited), k
+
+
+def _data(trace: pd.DataFrame) -> pd.DataFrame:
+    return trace.drop(columns=[c for c in TIMING_COLUMNS if c in trace.columns])
+
+
 @pytest.mark.parametrize(("strategy", "h"), CASES)
-def test_every_strategy_and_horizon_runs_on_a_small_grid(
-    make_surface: Callable[..., Surface], cheap_fit: FitSettings, strategy: str, h: str
+def test_every_registered_strategy_meets_the_contract(
+    make_surface: Callable[..., Surface],
+    cheap_fit: FitSettings,
+    tmp_path: Path,
+    strategy: str,
+    h: str,
 ) -> None:
+    """Any registered strategy at any horizon it declares: it stays on the grid, never
+    resamples, moves as the contract says, runs its budget (a science-blind path: its own
+    path), is deterministic for a seed, and writes a trace that passes the trace checks."""
     surface = make_surface(7)
     config = TrialConfig("tiny", strategy, h, seed=1, n0=5, fit=cheap_fit)
     trace = run_trial(surface, config)
@@ -408,10 +443,34 @@ def test_every_strategy_and_horizon_runs_on_a_small_grid(
     assert trace["rmse_true"].notna().any()  # at least one model was fitted
     if REGISTRY[strategy].factory.science_driven:
         assert len(trace) == n_max
-        _check_moves(trace, surface.grid, horizon, jump=strategy == "gpal_jump")
+        _check_contract_moves(trace, surface.grid, horizon)
     else:
         path = make_strategy(strategy, surface.grid, horizon).path  # type: ignore[attr-defined]
         assert cells.tolist() == path[:n_max]
+    pd.testing.assert_frame_equal(_data(run_trial(surface, config)), _data(trace))
+    out = tmp_path / "trace.parquet"
+    write_trace(trace, out, {**config.as_dict(), "surface_info": surface.describe()})
+    assert trace_problem(out) is None
+
+
+@pytest.mark.parametrize("h", REGISTRY["gpal"].horizons)
+def test_gpal_steps_one_cell_at_every_horizon(
+    make_surface: Callable[..., Surface], cheap_fit: FitSettings, h: str
+) -> None:
+    """gpal's own rule: every move one king step, unless boxed in (then nearest)."""
+    surface = make_surface(7)
+    trace = run_trial(surface, TrialConfig("tiny", "gpal", h, seed=1, n0=5, fit=cheap_fit))
+    _check_moves(trace, surface.grid, parse_horizon("gpal", h), jump=False)
+
+
+@pytest.mark.parametrize("h", REGISTRY["gpal_jump"].horizons)
+def test_gpal_jump_lands_inside_its_horizon_at_every_horizon(
+    make_surface: Callable[..., Surface], cheap_fit: FitSettings, h: str
+) -> None:
+    """gpal_jump's own rule: inside the horizon while it has a free cell, else nearest."""
+    surface = make_surface(7)
+    trace = run_trial(surface, TrialConfig("tiny", "gpal_jump", h, seed=1, n0=5, fit=cheap_fit))
+    _check_moves(trace, surface.grid, parse_horizon("gpal_jump", h), jump=True)
 
 
 def test_gpal_moves_one_step_on_a_long_run(
