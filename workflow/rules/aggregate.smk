@@ -45,7 +45,7 @@ rule build_database:
     params:
         min_settled=config["metrics"]["min_settled"],
         expected=expected_settings(),
-        tables=in_results("tables"),
+        tables=folder_of("summary_csv"),
     shell:
         "gpal build-db --traces {input.traces} --surfaces {input.surfaces}"
         " --min-settled {params.min_settled} --expect-settings {params.expected:q}"

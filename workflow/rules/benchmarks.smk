@@ -118,7 +118,7 @@ rule compare_fit_modes:
         in_results("logs/compare_fit_modes.log"),
     params:
         min_settled=config["metrics"]["min_settled"],
-        out_dir=in_results("benchmarks"),
+        out_dir=folder_of("csv"),
     threads: 1
     resources:
         mem_mb=2000,
@@ -147,7 +147,7 @@ rule benchmark_speed:
         in_results("logs/benchmark_speed.log"),
     params:
         grid=grid_seconds_arg,
-        out_dir=in_results("benchmarks"),
+        out_dir=folder_of("json"),
     threads: 1
     resources:
         mem_mb=2000,

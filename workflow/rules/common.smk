@@ -133,6 +133,16 @@ RAW = "data/raw/{name}"
 DERIVED = "data/derived/{name}"
 
 
+def folder_of(output_name):
+    """A param function: the folder of the rule's output ``output_name`` (for commands
+    that take an output folder, e.g. `--tables`, `--out-dir`)."""
+
+    def folder(wildcards, output):
+        return os.path.dirname(output[output_name])
+
+    return folder
+
+
 def raster_path(name):
     """Where the pipeline keeps a raster a catalog entry names: data/raw/ for a raw_files
     entry, data/derived/ for a derived_dems entry."""
