@@ -29,6 +29,7 @@ include: "workflow/rules/aggregate.smk"
 include: "workflow/rules/figures.smk"
 include: "workflow/rules/animations.smk"
 include: "workflow/rules/report.smk"
+include: "workflow/rules/followup.smk"
 include: "workflow/rules/benchmarks.smk"
 
 
@@ -40,4 +41,4 @@ rule all:
         traces=all_traces(),
         database=DATABASE,
         figures=figure_files(),
-        reproduction=in_results("reproduction.md"),
+        sections=section_files(),

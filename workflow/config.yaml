@@ -49,6 +49,10 @@ catalog: {}
 # study config names its own, so that no study overwrites another's results.
 results_dir: results
 
+# Report sections `all` builds: reproduction (the seed paper's claims) and/or followup
+# (the follow-up study's findings, workflow/config_followup.yaml).
+report_sections: [reproduction]
+
 # Surfaces to run (names from the surface catalog).
 surfaces: [parabola, parabola_noisy, townsend, townsend_noisy, lunar_3km, lunar_6km]
 

@@ -272,6 +272,10 @@ def cmd_plot(args: argparse.Namespace) -> None:
             plotting.plot_learning_curves(con, args.surface, Path(args.out[0]))
         elif args.kind == "boxplots":
             plotting.plot_boxplots(con, args.surface, Path(args.out[0]))
+        elif args.kind == "followup-curves":
+            from gpal.followup import label
+
+            plotting.plot_mean_nrmse_curves(con, args.surface, Path(args.out[0]), label)
         else:
             if len(args.strategy) != len(args.out):
                 _fail("plot examples needs one --out per --strategy")
@@ -343,6 +347,25 @@ def cmd_report(args: argparse.Namespace) -> None:
     )
     written = [args.out, args.csv, args.headline, *filter(None, extra.values())]
     print(f"report: {', '.join(written)}", file=sys.stderr)
+
+
+def cmd_followup(args: argparse.Namespace) -> None:
+    """The follow-up study's section: findings, tables and figures, from the database."""
+    from gpal.followup import write_followup
+
+    outputs = [args.out, args.csv, args.headline, *filter(None, [args.html])]
+    for out in outputs:
+        _check_writable(Path(out))
+    figures = {surface: Path(path) for surface, path in args.figure or []}
+    write_followup(
+        Path(args.database),
+        Path(args.out),
+        Path(args.csv),
+        Path(args.headline),
+        Path(args.html) if args.html else None,
+        figures,
+    )
+    print(f"follow-up: {', '.join(outputs)}", file=sys.stderr)
 
 
 def cmd_query(args: argparse.Namespace) -> None:
@@ -560,7 +583,10 @@ def build_parser() -> argparse.ArgumentParser:
     db.set_defaults(func=cmd_build_db)
 
     plot = sub.add_parser("plot", help="draw one figure from the database")
-    plot.add_argument("kind", choices=("surfaces", "boxplots", "examples", "learning-curves"))
+    plot.add_argument(
+        "kind",
+        choices=("surfaces", "boxplots", "examples", "learning-curves", "followup-curves"),
+    )
     plot.add_argument("--database", required=True)
     plot.add_argument("--surface")
     plot.add_argument("--strategy", nargs="+", default=[], help="examples: one per figure")
@@ -605,6 +631,23 @@ def build_parser() -> argparse.ArgumentParser:
         help="with --update-readme: the block <!-- BLOCK:start --> ... <!-- BLOCK:end -->",
     )
     report.set_defaults(func=cmd_report)
+
+    followup = sub.add_parser(
+        "followup", help="the follow-up study's section (arXiv 2411.00137) from the database"
+    )
+    followup.add_argument("--database", default="results/gpal.duckdb")
+    followup.add_argument("--out", required=True, help="Markdown section to write")
+    followup.add_argument("--csv", required=True, help="the findings as CSV")
+    followup.add_argument("--headline", required=True, help="its two-line headline")
+    followup.add_argument("--html", help="also the section as a self-contained HTML page")
+    followup.add_argument(
+        "--figure",
+        nargs=2,
+        action="append",
+        metavar=("SURFACE", "PNG"),
+        help="a surface's mean-NRMSE figure to show under its table (repeatable)",
+    )
+    followup.set_defaults(func=cmd_followup)
 
     query = sub.add_parser(
         "query",

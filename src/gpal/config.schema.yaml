@@ -3,13 +3,19 @@ description: gpal workflow configuration
 type: object
 additionalProperties: false
 required:
-  [results_dir, raw_files, derived_dems, surfaces, noise_model, trial, strategies, metrics]
+  [results_dir, report_sections, raw_files, derived_dems, surfaces, noise_model, trial, strategies, metrics]
 properties:
   results_dir:
     type: string
     description: folder (relative to the repository) of every rule's outputs and logs
     pattern: "^[A-Za-z0-9_-][A-Za-z0-9_=.-]*(/[A-Za-z0-9_=.-]+)*$"
     not: {pattern: "(^|/)[.][.]?(/|$)"}
+  report_sections:
+    type: array
+    minItems: 1
+    uniqueItems: true
+    items: {enum: [reproduction, followup]}
+    description: the report sections rule all builds
   raw_mirror:
     type: string
     description: folder searched recursively for raw files; empty = use upstream URLs

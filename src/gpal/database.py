@@ -4,7 +4,9 @@ Tables: ``surfaces`` (facts per surface), ``surface_cells`` (every cell's truth 
 elevation), ``trials`` (one row per trial with its configuration), ``metrics`` (one
 row per trial, :func:`gpal.metrics.trial_metrics`), ``final_predictions`` (the last
 model's mean and variance per cell), ``summary`` (``sql/summary.sql``) and
-``compat_metrics`` (what the authors' scripts measured, ``sql/compat.sql``); ``traces``
+``compat_metrics`` (what the authors' scripts measured, ``sql/compat.sql``), the view
+``followup_metrics`` (the follow-up study's per-trial metrics, ``sql/followup.sql``);
+``traces``
 (every trace row, copied from the trace files) and a ``trace_files`` view that reads the
 trace files themselves, by absolute path.
 
@@ -319,6 +321,7 @@ def _write_verified(tables: dict[str, pd.DataFrame | None], traces: list[Path], 
             )
             con.execute(sql("summary.sql"))
             con.execute(sql("compat.sql"))
+            con.execute(sql("followup.sql"))
             counts = _row_counts(con)
             con.execute("CHECKPOINT")
         if wal.exists():

@@ -14,6 +14,7 @@ figure follows the same conventions, so figures can be read side by side:
 from __future__ import annotations
 
 import zlib
+from collections.abc import Callable
 from pathlib import Path
 
 import duckdb
@@ -379,4 +380,49 @@ def plot_learning_curves(con: duckdb.DuckDBPyConnection, surface: str, out: Path
         ],
     )
     fig.suptitle(f"{surface} ({field}): median learning curves over seeds")
+    save_figure(fig, out)
+
+
+MEAN_CURVES_SQL = """
+SELECT t.strategy, t.horizon, t.step + 1 AS samples,
+       avg(t.rmse_true) / (f.truth_max - f.truth_min) AS nrmse,
+       avg(t.distance_cum) AS distance, count(*) AS trials
+FROM traces t JOIN surfaces f USING (surface)
+WHERE t.surface = ? AND t.rmse_true IS NOT NULL
+GROUP BY t.strategy, t.horizon, t.step, f.truth_max, f.truth_min
+ORDER BY t.strategy, t.horizon, t.step
+"""
+
+
+def plot_mean_nrmse_curves(
+    con: duckdb.DuckDBPyConnection,
+    surface: str,
+    out: Path,
+    label: Callable[[tuple[str, str]], str],
+) -> None:
+    """Mean NRMSE (global RMSE over the truth's range) over seeds against mean samples
+    and against mean distance travelled, one line per strategy x horizon named by
+    ``label`` (the follow-up's Figs. 6-7). Colour is the strategy, line style the horizon."""
+    curves = con.execute(MEAN_CURVES_SQL, [surface]).df()
+    units = con.execute("SELECT units FROM surfaces WHERE surface = ?", [surface]).fetchone()
+    horizons = sorted({str(h) for h in curves.horizon}, key=horizon_key)
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4.5), layout="constrained")
+    for strategy, horizon in _ordered_configs(curves):
+        group = curves[(curves.strategy == strategy) & (curves.horizon == horizon)]
+        style = dict(
+            color=strategy_colour(strategy),
+            linestyle=HORIZON_STYLES[horizons.index(str(horizon)) % len(HORIZON_STYLES)],
+            lw=1.3,
+            label=label((strategy, str(horizon))),
+        )
+        axes[0].plot(group.samples, group.nrmse, **style)
+        axes[1].plot(group.distance, group.nrmse, **style)
+    unit = units[0] if units else "km"
+    for ax, xlabel in zip(axes, ("samples", f"mean distance travelled ({unit})"), strict=True):
+        ax.set_yscale("log")
+        ax.set_xlabel(xlabel)
+        ax.set_ylabel("mean NRMSE (RMSE / truth range)")
+    if len(curves):
+        axes[1].legend(fontsize=7, ncol=2, title="policy", title_fontsize=7)
+    fig.suptitle(f"{surface}: mean NRMSE over seeds")
     save_figure(fig, out)

@@ -379,6 +379,27 @@ def figure_files():
     return figures
 
 
+FOLLOWUP_FIGURE = in_results("figures/{surface}_followup_curves.png")
+
+
+def followup_figure_args(wildcards, input):
+    """`gpal followup` flags naming each surface's mean-NRMSE figure."""
+    pairs = zip(config["surfaces"], input.figures, strict=True)
+    return " ".join(f"--figure {shlex.quote(s)} {shlex.quote(str(f))}" for s, f in pairs)
+
+
+def section_files():
+    """The Markdown page of every report section the config lists (`report_sections`:
+    `reproduction`, the seed paper's report, rule write_reproduction; `followup`, the
+    follow-up study's section, rule write_followup), for `all`."""
+    return [in_results(f"{name}.md") for name in config["report_sections"]]
+
+
+def section_pages():
+    """The HTML page of every listed report section, for `snakemake --report`."""
+    return [in_results(f"{name}.html") for name in config["report_sections"]]
+
+
 def active_strategies():
     """Strategies with at least one seed in the config."""
     return [name for name, entry in config["strategies"].items() if entry["seeds"] > 0]

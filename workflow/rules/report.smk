@@ -64,5 +64,5 @@ rule report_contents:
     input:
         traces=all_traces(),
         figures=figure_files(),
-        reproduction=in_results("reproduction.html"),
+        sections=section_pages(),
         extras=built_extras(),

@@ -1,0 +1,135 @@
+"""The follow-up study's section: its metrics view, its findings' checks and causes."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import duckdb
+import numpy as np
+import pandas as pd
+import pytest
+
+from gpal.causes import DEFINITION, DESIGN, SPREAD
+from gpal.checks import NOT, PARTLY, REPRODUCED, Results
+from gpal.database import build_database
+from gpal.followup import (
+    CONVENTIONAL,
+    FINDINGS,
+    METRICS,
+    NORMALIZED,
+    POLICIES,
+    evaluate,
+    extreme,
+    label,
+    ratio_to_conventional,
+)
+from gpal.simulate import TrialConfig, run_trial
+from gpal.storage import write_surface, write_trace
+
+
+def _results(means: dict[tuple[str, str], dict[str, float]], spread: float = 0.01) -> Results:
+    """Five trials per policy on one surface, each metric around the given mean (default
+    1.0), spread evenly by ``spread`` x the mean."""
+    rows = []
+    for config in POLICIES:
+        for seed, offset in enumerate(np.linspace(-2, 2, 5)):
+            values = {m: means.get(config, {}).get(m, 1.0) for m in METRICS}
+            values = {m: v * (1 + spread * offset) for m, v in values.items()}
+            rows.append({"surface": "s", "strategy": config[0], "horizon": config[1],
+                         "seed": seed, **values})  # fmt: skip
+    return Results(pd.DataFrame(rows), label)
+
+
+TWO, ONE = ("gpal_jump", "2"), ("gpal_jump", "1")
+
+
+def test_best_of_all_policies_is_checked_on_means() -> None:
+    assert extreme(TWO, "e_dc", lowest=True)(_results({TWO: {"e_dc": 0.5}})).verdict == REPRODUCED
+    outcome = extreme(TWO, "e_dc", lowest=True)(_results({ONE: {"e_dc": 0.5}}))
+    assert outcome.verdict == NOT and "lowest 1 dx (0.5)" in outcome.ours
+
+
+def test_a_best_horizon_the_scripts_disk_explains_has_cause_design() -> None:
+    """The scripts' 2 dx disk (radius sqrt 2) reaches our 1 dx square (D15)."""
+    claim = next(c for c in FINDINGS if c.text == "best e_dc: 2 dx")
+    table = evaluate(_results({ONE: {"e_dc": 0.5}}))
+    row = table[table.finding == claim.text].iloc[0]
+    assert (row.verdict, row.cause) == (NOT, DESIGN) and "D15" in row.evidence
+
+
+def test_a_distance_finding_met_with_squared_steps_has_cause_definition() -> None:
+    claim = next(c for c in FINDINGS if c.text == "best d_c: 2 dx")
+    results = _results({ONE: {"d_c": 0.5}, TWO: {"d_c_sq": 0.2}})
+    assert claim.check(results).verdict == NOT
+    row = evaluate(results).set_index("finding").loc[claim.text]
+    assert row.cause == DEFINITION and "D4" in row.evidence
+
+
+def test_a_finding_lost_by_less_than_the_spread_has_cause_spread() -> None:
+    claim = next(c for c in FINDINGS if c.text == "worst d_c: conventional")
+    results = _results({CONVENTIONAL: {"d_c": 3.0}, NORMALIZED: {"d_c": 3.05}}, spread=0.1)
+    row = evaluate(results).set_index("finding").loc[claim.text]
+    assert claim.check(results).verdict == NOT
+    assert row.cause == SPREAD and "meets the paper's [-inf, 0]" in row.evidence
+
+
+def test_similar_and_magnitude_readings() -> None:
+    similar = ratio_to_conventional([TWO], "e_c", 0.25, two_sided=True)
+    assert similar(_results({TWO: {"e_c": 1.2}})).verdict == REPRODUCED
+    assert similar(_results({TWO: {"e_c": 1.3}})).verdict == NOT
+    magnitude = ratio_to_conventional([TWO, ONE], "d_c", 0.1, two_sided=False)
+    outcome = magnitude(_results({TWO: {"d_c": 0.05}, ONE: {"d_c": 0.5}}))
+    assert outcome.verdict == PARTLY and "1 of 2 conditions hold" in outcome.reason
+
+
+def test_every_finding_has_a_verdict_and_every_miss_a_cause() -> None:
+    table = evaluate(_results({}, spread=0.2))
+    assert len(table) == len(FINDINGS)
+    missed = table[table.verdict.isin([PARTLY, NOT])]
+    assert (missed.cause != "").all() and (missed.evidence.str.len() > 20).all()
+
+
+# --- the view the section reads ---------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def database(tmp_path_factory: pytest.TempPathFactory, make_surface) -> Path:
+    """Two short gpal_jump trials with a fixed budget of 40 samples on a 7 x 7 bowl."""
+    from conftest import CHEAP_FIT
+
+    root = tmp_path_factory.mktemp("followup_db")
+    surface = make_surface(7)
+    write_surface(surface, root / "tiny.parquet")
+    traces = []
+    for seed in (1, 2):
+        config = TrialConfig(
+            "tiny", "gpal_jump", "2", seed=seed, n0=3, budget_samples=40, fit=CHEAP_FIT
+        )
+        trace = run_trial(surface, config)
+        path = root / f"seed={seed}.parquet"
+        write_trace(trace, path, {**config.as_dict(), "surface_info": surface.describe()})
+        traces.append(path)
+    build_database(traces, [root / "tiny.parquet"], root / "gpal.duckdb", min_settled=3)
+    return root / "gpal.duckdb"
+
+
+def test_followup_metrics_follow_the_followups_definitions(database: Path) -> None:
+    with duckdb.connect(str(database), read_only=True) as con:
+        traces = con.execute("SELECT * FROM traces ORDER BY seed, step").df()
+        view = con.execute("SELECT * FROM followup_metrics ORDER BY seed").df()
+        budgets = con.execute("SELECT seed, budget FROM trials ORDER BY seed").df()
+    assert budgets.budget.tolist() == [40, 40]
+    assert len(view) == 2
+    for row in view.itertuples():
+        trace = traces[traces.seed == row.seed].reset_index(drop=True)
+        models = trace[trace.rmse_true.notna()]
+        e0, ef = models.rmse_true.iloc[0], models.rmse_true.iloc[-1]
+        e_c = ef + 0.02 * (e0 - ef)
+        at = int((models.rmse_true - e_c).abs().idxmin())  # first on ties
+        truth = 2.0  # the range of x1^2 + x2^2 on [-1, 1]^2
+        assert row.e_c == pytest.approx(e_c) and row.e_n == pytest.approx(e_c / truth)
+        assert row.i_c == pytest.approx((at + 1) / 40)
+        assert row.d_c == pytest.approx(trace.distance_cum[at] / 2.0)  # side x_max - x_min = 2
+        assert row.d_c_sq == pytest.approx((trace.distance**2).cumsum()[at] / 2.0)
+        assert row.e_dc == pytest.approx(row.e_n * row.d_c)
+        assert row.e_ic == pytest.approx(row.e_n * row.i_c)
