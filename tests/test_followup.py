@@ -8,12 +8,15 @@ import duckdb
 import numpy as np
 import pandas as pd
 import pytest
+from test_pipeline import job_counts
+from workflow_runs import copy_workflow, snakemake
 
-from gpal.causes import DEFINITION, DESIGN, SPREAD
-from gpal.checks import NOT, PARTLY, REPRODUCED, Results
+from gpal.causes import CAUSES, DEFINITION, DESIGN, SPREAD
+from gpal.checks import NOT, NOT_RUN, PARTLY, REPRODUCED, Results
 from gpal.database import build_database
 from gpal.followup import (
     CONVENTIONAL,
+    FINDING_COLUMNS,
     FINDINGS,
     METRICS,
     NORMALIZED,
@@ -133,3 +136,60 @@ def test_followup_metrics_follow_the_followups_definitions(database: Path) -> No
         assert row.d_c_sq == pytest.approx((trace.distance**2).cumsum()[at] / 2.0)
         assert row.e_dc == pytest.approx(row.e_n * row.d_c)
         assert row.e_ic == pytest.approx(row.e_n * row.i_c)
+
+
+# --- the section built by the pipeline ---------------------------------------------------
+
+FOLLOWUP = "workflow/config_followup.yaml"
+FOLLOWUP_TINY = "tests/config/followup_tiny.yaml"
+
+
+@pytest.mark.pipeline
+def test_followup_config_asks_for_the_followups_design(tmp_path: Path) -> None:
+    """3 surfaces x 10 seeds x (7 gpal_jump horizons + gpal_norm), in results/followup/."""
+    workdir = copy_workflow(tmp_path / "run")
+    out = snakemake(workdir, "-n", configfile=FOLLOWUP).stdout
+    trials = {r: n for r, n in job_counts(out).items() if r.startswith("trial_")}
+    assert trials == {"trial_gpal_jump": 3 * 10 * 7, "trial_gpal_norm": 3 * 10}
+    assert "results/followup/followup.md" in out and "results/gpal.duckdb" not in out
+
+
+@pytest.fixture(scope="module")
+def followup_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """`snakemake -j2` of the tiny follow-up variant (2 surfaces, 3 + 1 policies, 2 seeds)."""
+    workdir = copy_workflow(tmp_path_factory.mktemp("followup_tiny"))
+    snakemake(workdir, "-j2", "--configfile", FOLLOWUP, FOLLOWUP_TINY, configfile=None)
+    return workdir
+
+
+@pytest.mark.pipeline
+def test_tiny_followup_run_builds_the_section_in_its_own_folder(followup_run: Path) -> None:
+    results = followup_run / "results"
+    assert [p.name for p in results.iterdir()] == ["followup"]  # nothing of the default study
+    folder = results / "followup"
+    text = (folder / "followup.md").read_text()
+    assert "## Stated findings" in text
+    with duckdb.connect(str(folder / "gpal.duckdb"), read_only=True) as con:
+        view = con.execute("SELECT * FROM followup_metrics").df()
+        budgets = con.execute("SELECT DISTINCT budget FROM trials").fetchall()
+        samples = con.execute("SELECT DISTINCT samples_total FROM metrics").fetchall()
+    assert budgets == [(14,)] and samples == [(14,)]  # surface_budgets reached every trial
+    assert len(view) == 2 * 4 * 2 and set(view.strategy) == {"gpal_jump", "gpal_norm"}
+    policies = ["distance-constrained 1 dx", "distance-constrained 2 dx", "conventional",
+                "distance-normalized"]  # fmt: skip
+    for surface in ("parabola_uniform", "lunar_6km_uniform"):
+        section = text.split(f"## Means per policy: {surface}", 1)[1].split("\n## ", 1)[0]
+        assert [p for p in policies if f"| {p} " in section] == policies, section
+        figure = f"figures/{surface}_followup_curves.png"
+        assert figure in section and (folder / figure).stat().st_size > 0
+    findings = pd.read_csv(folder / "followup.csv", keep_default_na=False)
+    assert list(findings.columns) == FINDING_COLUMNS
+    assert findings.finding.tolist() == [c.text for c in FINDINGS]
+    assert set(findings.verdict) <= {REPRODUCED, PARTLY, NOT, NOT_RUN}
+    missed = findings[findings.verdict.isin([PARTLY, NOT])]
+    assert set(missed.cause) <= set(CAUSES) and (missed.evidence != "").all()
+    headline = (folder / "followup_headline.txt").read_text().splitlines()
+    checkable = int((findings.verdict != NOT_RUN).sum())  # 7 and 10 dx are not in this run
+    assert checkable == len(findings) - 2
+    assert headline[0].startswith(f"Follow-up study (arXiv 2411.00137): of {checkable} ")
+    assert (folder / "followup.html").read_text().count("<img") == 2

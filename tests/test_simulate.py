@@ -61,7 +61,7 @@ def test_budget_samples_fixes_the_budget_whatever_the_fraction(surface7: Surface
 def test_budget_samples_beyond_the_cells_or_below_n0_is_refused(surface7: Surface) -> None:
     with pytest.raises(TrialConfigError, match="budget_samples 50 exceeds the 49 cells"):
         run_trial(surface7, TrialConfig("tiny", "gpal", "1", 0, budget_samples=50))
-    with pytest.raises(TrialConfigError, match="n0 = 10 exceeds .* \\(budget_samples 8\\)"):
+    with pytest.raises(TrialConfigError, match=r"n0 = 10 exceeds .* \(budget_samples 8\)"):
         run_trial(surface7, TrialConfig("tiny", "gpal", "1", 0, budget_samples=8))
 
 

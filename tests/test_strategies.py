@@ -353,6 +353,18 @@ def test_gpal_jump_with_an_exhausted_horizon_drives_to_nearest_unvisited() -> No
     assert _decide("gpal_jump", _view(12, square, 1, _peak(24))) == 2
 
 
+def test_gpal_norm_drives_to_the_most_sd_per_unit_distance() -> None:
+    """sigma(r) / ||r - p||: a near cell of moderate variance beats a far one of high."""
+    var = np.full(25, 0.01)
+    var[24], var[13] = 1.0, 0.3  # from 12: sd 1 at 2 sqrt(2) cells, sd 0.55 at 1 cell
+    assert _decide("gpal_norm", _view(12, [12], None, var)) == 13
+    var[13] = 0.1  # sd 0.32 per cell < 1 / (2 sqrt(2)) = 0.35 per cell
+    assert _decide("gpal_norm", _view(12, [12], None, var)) == 24
+    tied = np.full(25, 0.5)  # 7, 11, 13, 17 tie at one cell: the lowest index
+    assert _decide("gpal_norm", _view(12, [12], None, tied)) == 7
+    assert _decide("gpal_norm", _view(12, list(range(25)), None, tied)) is None
+
+
 # --- every strategy x every paper horizon in a real (tiny) trial -----------------------
 
 CASES = [(name, h) for name in sorted(REGISTRY) for h in REGISTRY[name].horizons]
