@@ -206,16 +206,14 @@ def ratio_to_conventional(
             if not r.values(surface, CONVENTIONAL, metric).size:
                 continue
             for policy in _present(r, surface, policies, metric):
-                name = "|ratio - 1|" if two_sided else "ratio"
+                name = "abs(ratio - 1)" if two_sided else "ratio"
                 note = f"{surface} {short(policy)} {name} {{value:.3g}}"
                 samples = ((surface, policy, metric), (surface, CONVENTIONAL, metric))
                 out.append(Term(note, samples, ratio))
         return out
 
-    what = (
-        f"|mean {metric} / conventional's - 1|" if two_sided else f"mean {metric} / conventional's"
-    )
-    return every_term(terms, bound, what)
+    ratio_text = f"mean {metric} / conventional's"
+    return every_term(terms, bound, f"abs({ratio_text} - 1)" if two_sided else ratio_text)
 
 
 def below_normalized(metrics: Sequence[str]) -> Check:

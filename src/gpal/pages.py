@@ -33,10 +33,15 @@ def markdown(parts: Sequence[Part]) -> str:
         elif part.kind == "ul":
             lines += [*[f"- {item}" for item in part.value], ""]  # type: ignore[attr-defined]
         elif part.kind == "table":
-            lines += [part.value.to_markdown(index=False, floatfmt=".3g"), ""]  # type: ignore[attr-defined]
+            lines += [_escaped(part.value).to_markdown(index=False, floatfmt=".3g"), ""]  # type: ignore[arg-type]
         else:
             lines += [f"![{Path(str(part.value)).stem}]({part.value})", ""]
     return "\n".join(lines)
+
+
+def _escaped(frame: pd.DataFrame) -> pd.DataFrame:
+    """The table with every "|" in its text escaped, so that no cell splits in two."""
+    return frame.map(lambda v: v.replace("|", "\\|") if isinstance(v, str) else v)
 
 
 HTML_STYLE = """
