@@ -105,10 +105,11 @@ def interval_text(low: float, high: float) -> str:
     return f"[{left}, {right}]"
 
 
-def spread_finding(statistic: Statistic | None) -> tuple[bool, str]:
-    """Whether the paper's interval meets our bootstrap interval, and the figure."""
-    if statistic is None:
-        return False, "spread: the claim is a rate of yes/no outcomes (fewer than 3 values)"
+def spread_finding(statistic: Statistic | str) -> tuple[bool, str]:
+    """Whether the paper's interval meets our bootstrap interval, and the figure (or, for
+    a claim without a statistic, why it has none)."""
+    if isinstance(statistic, str):
+        return False, f"spread: not claimable, {statistic}"
     interval = bootstrap_interval(statistic)
     if isinstance(interval, str):
         return False, f"spread of {statistic.what}: not claimable, {interval}"
@@ -126,7 +127,7 @@ def spread_finding(statistic: Statistic | None) -> tuple[bool, str]:
 def find_cause(
     definitions: Sequence[Finding],
     designs: Sequence[Finding],
-    statistic: Statistic | None,
+    statistic: Statistic | str,
     checked: str = "",
 ) -> Cause:
     """The first cause the figures support (definition, design, spread), else
@@ -141,7 +142,9 @@ def find_cause(
     meets, figure = spread_finding(statistic)
     if meets:
         return Cause(SPREAD, figure)
-    notes = [f"{len(definitions)} published-definition recomputations (none reproduces)"]
+    notes = [f"{len(definitions)} published-definition recomputations, none reproduces"]
+    if definitions:
+        notes[0] += f" (under {definitions[-1].label}: {definitions[-1].ours})"
     if designs:
         notes.append(", ".join(f"{f.label}: {f.ours}" for f in designs) + " (not reproduced)")
     else:

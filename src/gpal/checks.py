@@ -96,18 +96,23 @@ class Results:
         return Results(trials, self.label)
 
 
-def no_statistic(results: Results) -> Statistic | None:
+#: What a statistic function returns when there is no number to take an interval of.
+NoStatistic = str
+
+
+def no_statistic(results: Results) -> Statistic | NoStatistic:
     """For claims that are rates of yes/no outcomes: no interval to take."""
-    return None
+    return "the claim is a rate of yes/no outcomes (fewer than 3 distinct values)"
 
 
 @dataclass(frozen=True)
 class Check:
     """How one claim is checked: its outcome on a set of results, and the statistic a
-    bootstrap interval is taken of (None where the claim is not a number)."""
+    bootstrap interval is taken of (where the claim is not a number, or no trial has a
+    value, a line saying so)."""
 
     outcome: Callable[[Results], Outcome]
-    statistic: Callable[[Results], Statistic | None] = no_statistic
+    statistic: Callable[[Results], Statistic | NoStatistic] = no_statistic
 
     def __call__(self, results: Results) -> Outcome:
         return self.outcome(results)
@@ -164,10 +169,10 @@ def in_range(
             )
         return Outcome(describe(values, scale, unit), verdict, reason)
 
-    def statistic(r: Results) -> Statistic | None:
+    def statistic(r: Results) -> Statistic | NoStatistic:
         values = r.values(surface, config, column) * scale
         if not values.size:
-            return None
+            return f"no trial of {r.label(config)} has a {column} (none converged)"
         what = f"median {column} of {r.label(config)}" + (f" (x{scale:g})" if scale != 1 else "")
         return Statistic(what, (values,), of_summaries(first, "median"), lo, hi)
 
@@ -263,11 +268,11 @@ def lowest(
             reason += f"; scripts' definitions: lower than {wins} of {len(alt_others)}"
         return Outcome(ours, share_verdict(hits), reason)
 
-    def statistic(r: Results) -> Statistic | None:
+    def statistic(r: Results) -> Statistic | NoStatistic:
         mine = r.values(surface, target, column)
         others = _rival_samples(r, surface, target, rivals, column)
         if not mine.size or not others:
-            return None
+            return f"no {column} of {r.label(target)} or of any rival to compare"
         what = f"median {column} of {r.label(target)} minus the lowest rival median"
         return Statistic(what, (mine, *others), of_summaries(below_all, "median"), -np.inf, 0.0)
 
@@ -307,11 +312,11 @@ def ratio_range(
             f"{values.size} converged rival configuration(s)",
         )
 
-    def statistic(r: Results) -> Statistic | None:
+    def statistic(r: Results) -> Statistic | NoStatistic:
         mine = r.values(surface, target, column)
         others = [s for s in _rival_samples(r, surface, target, rivals, column) if np.median(s) > 0]
         if not mine.size or not others:
-            return None
+            return f"no {column} of {r.label(target)} or of a converged rival to compare"
 
         def median_ratio(summaries: list[np.ndarray]) -> np.ndarray:
             ratios = [100 * (summaries[0] / theirs - offset) for theirs in summaries[1:]]

@@ -38,6 +38,7 @@ from gpal.checks import (
     Claim,
     Config,
     Design,
+    NoStatistic,
     Outcome,
     Results,
     explain,
@@ -126,10 +127,10 @@ def every_term(terms_of: Terms, bound: float, what: str, strict: bool = False) -
         reason = f"{sum(hits)} of {len(hits)} conditions hold ({what} {relation} {bound:g})"
         return Outcome(ours, share_verdict(hits), reason)
 
-    def statistic(r: Results) -> Statistic | None:
+    def statistic(r: Results) -> Statistic | NoStatistic:
         terms = terms_of(r)
         if not terms:
-            return None
+            return "none of the configurations it compares was run"
         keys = list(dict.fromkeys(k for t in terms for k in t.samples))
         where = {k: n for n, k in enumerate(keys)}
 

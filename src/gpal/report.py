@@ -34,6 +34,7 @@ from gpal.checks import (
     Config,
     Definitions,
     Design,
+    NoStatistic,
     Outcome,
     Results,
     describe,
@@ -81,13 +82,13 @@ def noise_penalty(lo: float, hi: float) -> Check:
         deltas = deltas[np.isfinite(deltas)]
         return Outcome(describe(deltas), range_verdict(deltas, lo, hi), "per GPAL horizon, medians")
 
-    def statistic(r: Results) -> Statistic | None:
+    def statistic(r: Results) -> Statistic | NoStatistic:
         pairs = [
             (r.values("parabola_noisy", c, column), r.values("parabola", c, column)) for c in GPAL
         ]
         pairs = [(noisy, clean) for noisy, clean in pairs if noisy.size and clean.size]
         if not pairs:
-            return None
+            return "no GPAL horizon converged on both parabolas"
         what = "median over GPAL horizons of the noisy minus the noiseless median RMSE"
         samples = tuple(sample for pair in pairs for sample in pair)
         return Statistic(what, samples, of_summaries(median_of_pair_differences, "median"), lo, hi)
@@ -136,7 +137,7 @@ def horizon_trend() -> Check:
         ours = f"NN <= local <= global in {sum(hits)} of {len(hits)} (surface, metric) pairs"
         return Outcome(ours, share_verdict(hits), "fails: " + ", ".join(notes) if notes else "")
 
-    def statistic(r: Results) -> Statistic | None:
+    def statistic(r: Results) -> Statistic | NoStatistic:
         samples = []
         for surface in sorted(r.trials.surface.unique()):
             for column in TREND_COLUMNS:
@@ -144,7 +145,7 @@ def horizon_trend() -> Check:
                 if all(v.size for v in triple):
                     samples += triple
         if not samples:
-            return None
+            return "no surface where every GPAL horizon converged"
         what = "share of (surface, metric) pairs with NN <= local <= global"
         return Statistic(what, tuple(samples), of_summaries(ordered_share, "median"), 1.0, 1.0)
 
