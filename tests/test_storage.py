@@ -202,3 +202,47 @@ def test_read_surface_refuses_other_files(tmp_path: Path, tiny_trace: Trial) -> 
     write_trace(trace, trace_path, config.as_dict())
     with pytest.raises(TraceError, match="not a gpal surface file"):
         read_surface(trace_path)
+
+
+def older_trace(good: Path, out: Path, version: int = 1, seed: int | None = None) -> Path:
+    """``good`` as a trace of schema ``version`` would be: without the later columns."""
+    table = pq.read_table(good)
+    keep = [c for c in table.column_names if c not in storage.added_after(version)]
+    table = table.select(keep)
+    if seed is not None:
+        index = table.schema.get_field_index("seed")
+        table = table.set_column(index, table.schema.field(index), pa.array([seed] * len(table)))
+    meta = {**table.schema.metadata, b"gpal.trace_schema_version": str(version).encode()}
+    out.parent.mkdir(parents=True, exist_ok=True)
+    pq.write_table(table.replace_schema_metadata(meta), out)
+    return out
+
+
+def test_a_trace_of_schema_version_1_reads_with_the_newer_columns_null(
+    good_trace: Path, tmp_path: Path
+) -> None:
+    old = older_trace(good_trace, tmp_path / "traces" / "v1.parquet")
+    assert "mean_change" not in validate_trace(old).names
+    back = read_trace(old)
+    assert list(back.columns) == TRACE_SCHEMA.names
+    assert back[list(storage.ADDED_IN_VERSION[2])].isna().all().all()
+    assert storage.trace_problem(old) is None
+    current = read_trace(good_trace)
+    kept = [c for c in current.columns if c not in storage.ADDED_IN_VERSION[2]]
+    pd.testing.assert_frame_equal(back[kept], current[kept])
+
+
+def test_a_trace_lacking_a_column_of_its_own_version_is_refused(
+    good_trace: Path, tmp_path: Path
+) -> None:
+    path = older_trace(good_trace, tmp_path / "v2.parquet", version=1)
+    table = pq.read_table(path)
+    meta = {**table.schema.metadata, b"gpal.trace_schema_version": b"2"}
+    pq.write_table(table.replace_schema_metadata(meta), path)
+    with pytest.raises(TraceError) as err:
+        validate_trace(path)
+    assert "mean_change" in _one_line_naming(err, path)
+    meta[b"gpal.trace_schema_version"] = b"99"
+    pq.write_table(table.replace_schema_metadata(meta), path)
+    with pytest.raises(TraceError, match="version 99"):
+        validate_trace(path)

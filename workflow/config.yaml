@@ -69,6 +69,26 @@ strategies:
 metrics:
   min_settled: 10
 
+# Stopping rules: when a rover could stop, from what it measured alone (never the truth).
+# `snakemake -j2 stopping` applies every rule to every trace of the run and writes
+# results/stopping.md (docs/stopping.md). `stop` names a rule that ends every trial
+# early (null: the budget ends them, as in the paper, so the study stays comparable).
+stopping:
+  stop: null
+  # Parameters of the rules (the defaults in src/gpal/stopping/<rule>.py, not tuned),
+  # e.g. mean_change: {threshold: 0.01, window: 5}; all_of: {rules: [...]}.
+  rules: {}
+  # The evaluation: parameters are chosen on half of the seeds of `strategies` (even
+  # ranks) among these candidate values, and the report is measured on the other half.
+  # all_of without candidates of its own tries every pair of its members' candidates.
+  evaluation:
+    strategies: [gpal]
+    candidates:
+      loo_settle: {band_fraction: [0.01, 0.02, 0.05, 0.1], window: [5, 10, 20, 40]}
+      mean_change: {threshold: [0.001, 0.002, 0.005, 0.01, 0.02, 0.05], window: [1, 3, 10, 30]}
+      variance_ratio: {threshold: [0.01, 0.02, 0.05, 0.1, 0.2, 0.5], window: [1, 3, 10, 30]}
+      all_of: {}
+
 # Validation of the fast fit mode against paper mode (target `fast_vs_paper`): the same
 # gpal trials in both modes, paired by seed, judged by the rule in docs/fit_modes.md.
 # Seeds 0-11 were looked at while the fast mode was developed; the verdict uses 12-23.

@@ -33,7 +33,8 @@ def _fail(message: str) -> NoReturn:
 
 
 def _settings_from_json(text: str | None) -> dict[str, object]:
-    """Trial settings given as JSON: n0, budget_fraction, base_seed, variance_stop, fit."""
+    """Trial settings given as JSON: n0, budget_fraction, base_seed, variance_stop, fit,
+    and stop (a stopping rule) with stopping (the rules' parameters)."""
     from gpal.gp import FitSettings
 
     if not text:
@@ -44,7 +45,7 @@ def _settings_from_json(text: str | None) -> dict[str, object]:
         _fail(f"--settings-json is not valid JSON ({err.msg}): pass a JSON object")
     if not isinstance(settings, dict):
         _fail("--settings-json must be a JSON object")
-    allowed = {"n0", "budget_fraction", "base_seed", "variance_stop", "fit"}
+    allowed = {"n0", "budget_fraction", "base_seed", "variance_stop", "fit", "stop", "stopping"}
     unknown = sorted(set(settings) - allowed)
     if unknown:
         _fail(f"--settings-json has unknown key(s) {unknown}: allowed are {sorted(allowed)}")
@@ -132,7 +133,7 @@ def cmd_trial(args: argparse.Namespace) -> None:
     import torch
 
     from gpal.gp import FitSettings
-    from gpal.settings import check_trial_settings
+    from gpal.settings import check_stopping_settings, check_trial_settings
     from gpal.simulate import TrialConfig, run_trial
 
     torch.set_num_threads(1)  # one core per job; Snakemake runs jobs side by side
@@ -144,6 +145,11 @@ def cmd_trial(args: argparse.Namespace) -> None:
     if args.fit and fit_settings.get("mode", args.fit) != args.fit:
         _fail(f"--fit {args.fit} contradicts fit.mode {fit_settings['mode']!r} in --settings-json")
     fit = FitSettings(**{**fit_settings, "mode": args.fit or fit_settings.get("mode", "paper")})
+    if args.stop and settings.get("stop", args.stop) != args.stop:
+        _fail(f"--stop {args.stop} contradicts stop {settings['stop']!r} in --settings-json")
+    if args.stop:
+        settings["stop"] = args.stop
+    check_stopping_settings(settings)
     config = TrialConfig(
         surface=args.surface,
         strategy=args.strategy,
@@ -152,7 +158,8 @@ def cmd_trial(args: argparse.Namespace) -> None:
         fit=fit,
         **settings,  # type: ignore[arg-type]
     )
-    check_trial_settings({**settings, "fit": fit_settings})  # what TrialConfig does not check
+    trial_keys = {k: v for k, v in settings.items() if k not in ("stop", "stopping")}
+    check_trial_settings({**trial_keys, "fit": fit_settings})  # what TrialConfig does not check
     if (args.shadow_every is None) != (args.shadow_out is None):
         _fail("--shadow-every and --shadow-out go together: give both or neither")
     if args.shadow_every is not None:
@@ -338,6 +345,26 @@ def cmd_report(args: argparse.Namespace) -> None:
     print(f"report: {', '.join(written)}", file=sys.stderr)
 
 
+def cmd_stopping(args: argparse.Namespace) -> None:
+    """Evaluate every stopping rule on the database's traces and write the report."""
+    from gpal.settings import SettingsError, check_stopping_section
+    from gpal.stop_report import write_stopping_report
+
+    outputs = (args.out, args.csv, args.trials_csv, args.figure)
+    for out in outputs:
+        _check_writable(Path(out))
+    try:
+        settings = json.loads(args.settings_json) if args.settings_json else {}
+    except json.JSONDecodeError as err:
+        _fail(f"--settings-json is not valid JSON ({err.msg}): pass the config's stopping section")
+    try:
+        check_stopping_section(settings)
+    except SettingsError as err:
+        _fail(str(err))
+    write_stopping_report(Path(args.database), settings, *map(Path, outputs))
+    print(f"stopping: {', '.join(outputs)}", file=sys.stderr)
+
+
 def cmd_query(args: argparse.Namespace) -> None:
     """Run SQL (inline or from ``--file``) on the database; print or write the result."""
     from gpal.query import run_query, write_result
@@ -460,6 +487,7 @@ def _add_surface_args(parser: argparse.ArgumentParser) -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from gpal.stopping import RULES
     from gpal.strategies import REGISTRY
 
     parser = _Parser(prog="gpal", description=__doc__.splitlines()[0])
@@ -487,6 +515,13 @@ def build_parser() -> argparse.ArgumentParser:
         "refits, without steering (benchmark; needs --shadow-out)",
     )
     trial.add_argument("--shadow-out", help="Parquet file for the shadow fits")
+    trial.add_argument(
+        "--stop",
+        choices=sorted(RULES),
+        help="end the trial early when this stopping rule fires (parameters: the "
+        '--settings-json key \'stopping\', e.g. {"stopping": {"mean_change": '
+        '{"threshold": 0.01}}}; default: the budget ends it)',
+    )
     trial.set_defaults(func=cmd_trial)
 
     grid = sub.add_parser("grid-surface", help="write one gridded surface to Parquet")
@@ -594,6 +629,21 @@ def build_parser() -> argparse.ArgumentParser:
         help="with --update-readme: the block <!-- BLOCK:start --> ... <!-- BLOCK:end -->",
     )
     report.set_defaults(func=cmd_report)
+
+    stopping = sub.add_parser(
+        "stopping", help="every stopping rule on every trace of the database, against the truth"
+    )
+    stopping.add_argument("--database", default="results/gpal.duckdb")
+    stopping.add_argument(
+        "--settings-json", help="JSON: the config's stopping section (rules, evaluation)"
+    )
+    stopping.add_argument("--out", default="results/stopping.md")
+    stopping.add_argument("--csv", default="results/stopping.csv", help="per rule and surface")
+    stopping.add_argument(
+        "--trials-csv", default="results/stopping_trials.csv", help="per rule and trial"
+    )
+    stopping.add_argument("--figure", default="results/figures/stopping_lag_excess.png")
+    stopping.set_defaults(func=cmd_stopping)
 
     query = sub.add_parser(
         "query",

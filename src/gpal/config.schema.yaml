@@ -2,7 +2,7 @@ $schema: "https://json-schema.org/draft/2020-12/schema"
 description: gpal workflow configuration
 type: object
 additionalProperties: false
-required: [raw_files, derived_dems, surfaces, noise_model, trial, strategies, metrics]
+required: [raw_files, derived_dems, surfaces, noise_model, trial, strategies, metrics, stopping]
 properties:
   raw_mirror:
     type: string
@@ -123,7 +123,91 @@ properties:
     required: [min_settled]
     properties:
       min_settled: {type: integer, minimum: 1}
+  stopping:
+    type: object
+    additionalProperties: false
+    required: [stop, rules, evaluation]
+    properties:
+      stop:
+        description: "a rule that ends every trial early; null: the budget ends it (the paper's design)"
+        enum: [null, loo_settle, mean_change, variance_ratio, all_of]
+      rules: {$ref: "#/$defs/stopping_rules"}
+      evaluation:
+        type: object
+        additionalProperties: false
+        required: [strategies, candidates]
+        properties:
+          strategies:
+            type: array
+            minItems: 1
+            items: {type: string}
+            description: "strategies whose trials choose the parameters and state the goal"
+          candidates:
+            type: object
+            additionalProperties: false
+            description: "per rule, per parameter: the values tried on the choosing half"
+            properties:
+              loo_settle:
+                type: object
+                additionalProperties: false
+                properties:
+                  band_fraction: {type: array, minItems: 1, items: {type: number, exclusiveMinimum: 0}}
+                  window: {type: array, minItems: 1, items: {type: integer, minimum: 1}}
+              mean_change:
+                type: object
+                additionalProperties: false
+                properties:
+                  threshold: {type: array, minItems: 1, items: {type: number, exclusiveMinimum: 0}}
+                  window: {type: array, minItems: 1, items: {type: integer, minimum: 1}}
+              variance_ratio:
+                type: object
+                additionalProperties: false
+                properties:
+                  threshold: {type: array, minItems: 1, items: {type: number, exclusiveMinimum: 0}}
+                  window: {type: array, minItems: 1, items: {type: integer, minimum: 1}}
+              all_of:
+                type: object
+                additionalProperties: false
+                description: "empty: the product of its members' candidates"
+                properties:
+                  rules:
+                    type: array
+                    minItems: 1
+                    items: {$ref: "#/$defs/rule_list"}
 $defs:
+  stopping_rules:
+    type: object
+    additionalProperties: false
+    description: "parameters of the stopping rules (defaults: src/gpal/stopping/<rule>.py)"
+    properties:
+      loo_settle:
+        type: object
+        additionalProperties: false
+        properties:
+          band_fraction: {type: number, exclusiveMinimum: 0}
+          window: {type: integer, minimum: 1}
+      mean_change:
+        type: object
+        additionalProperties: false
+        properties:
+          threshold: {type: number, exclusiveMinimum: 0}
+          window: {type: integer, minimum: 1}
+      variance_ratio:
+        type: object
+        additionalProperties: false
+        properties:
+          threshold: {type: number, exclusiveMinimum: 0}
+          window: {type: integer, minimum: 1}
+      all_of:
+        type: object
+        additionalProperties: false
+        properties:
+          rules: {$ref: "#/$defs/rule_list"}
+  rule_list:
+    type: array
+    minItems: 2
+    uniqueItems: true
+    items: {enum: [loo_settle, mean_change, variance_ratio]}
   surface:
     type: string
     description: a surface name; the workflow sets the allowed names from the catalog

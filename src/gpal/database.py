@@ -32,10 +32,18 @@ from pathlib import Path
 import duckdb
 import numpy as np
 import pandas as pd
+import pyarrow as pa
 
 from gpal.files import atomic_path, commit, temporary_name, write_error, write_text
 from gpal.metrics import MIN_SETTLED, SurfaceFacts, metrics_table, trial_metrics
-from gpal.storage import KEY_COLUMNS, TraceError, read_metadata, read_surface, read_trace
+from gpal.storage import (
+    KEY_COLUMNS,
+    TRACE_SCHEMA,
+    TraceError,
+    read_metadata,
+    read_surface,
+    read_trace,
+)
 from gpal.surfaces import Surface
 
 #: DuckDB storage format the database is written in: readable by DuckDB 1.0.0 and later.
@@ -135,6 +143,7 @@ def _trial_row(path: Path, meta: dict) -> dict[str, object]:
         "n0": config.get("n0"),
         "budget_fraction": config.get("budget_fraction"),
         "variance_stop": config.get("variance_stop"),
+        "stop_rule": config.get("stop"),
         "gpal_version": meta.get("gpal.version"),
         "git_commit": meta.get("gpal.git_commit"),
         "path": str(path),
@@ -282,8 +291,9 @@ def _write_verified(tables: dict[str, pd.DataFrame | None], traces: list[Path], 
     tmp.unlink()  # DuckDB refuses an empty file; the unique name is what was wanted
     wal = tmp.with_name(f"{tmp.name}.wal")
     files = ", ".join(f"'{p.resolve().as_posix()}'" for p in traces)
-    # the paths hold key=value folders; their keys come from the files, not from the path
-    source = f"read_parquet([{files}], hive_partitioning = false)"
+    # the paths hold key=value folders; their keys come from the files, not from the path;
+    # files of older trace schema versions lack the newer columns (union_by_name)
+    source = f"read_parquet([{files}], hive_partitioning = false, union_by_name = true)"
     try:
         with duckdb.connect(
             str(tmp), config={"storage_compatibility_version": STORAGE_VERSION}
@@ -297,13 +307,9 @@ def _write_verified(tables: dict[str, pd.DataFrame | None], traces: list[Path], 
                     con.execute(f"CREATE TABLE {name} AS SELECT {_columns(frame)} FROM frame")
                     con.unregister("frame")
             ordered = "surface, strategy, horizon, seed, step"
-            con.execute(
-                f"CREATE TABLE traces AS SELECT * REPLACE ({_ENUM_HORIZON}) FROM {source} "
-                f"ORDER BY {ordered}"
-            )
-            con.execute(
-                f"CREATE VIEW trace_files AS SELECT * REPLACE ({_ENUM_HORIZON}) FROM {source}"
-            )
+            columns = _trace_columns(con, source)
+            con.execute(f"CREATE TABLE traces AS SELECT {columns} FROM {source} ORDER BY {ordered}")
+            con.execute(f"CREATE VIEW trace_files AS SELECT {columns} FROM {source}")
             con.execute(sql("summary.sql"))
             con.execute(sql("compat.sql"))
             counts = _row_counts(con)
@@ -334,6 +340,23 @@ def _write_verified(tables: dict[str, pd.DataFrame | None], traces: list[Path], 
 
 
 _ENUM_HORIZON = f"CAST(horizon AS {HORIZON_TYPE}) AS horizon"
+#: DuckDB types of the trace columns a schema version added (absent from older files).
+_DUCKDB_TYPES = {pa.float64(): "DOUBLE", pa.string(): "VARCHAR"}
+
+
+def _trace_columns(con: duckdb.DuckDBPyConnection, source: str) -> str:
+    """The select list that reads trace files as the current trace schema, in its order:
+    a column no file holds (every file predates it) is NULL, ``horizon`` the ENUM."""
+    present = {row[0] for row in con.execute(f"DESCRIBE SELECT * FROM {source}").fetchall()}
+    items = []
+    for field in TRACE_SCHEMA:
+        if field.name == "horizon":
+            items.append(_ENUM_HORIZON)
+        elif field.name in present:
+            items.append(field.name)
+        else:
+            items.append(f"CAST(NULL AS {_DUCKDB_TYPES[field.type]}) AS {field.name}")
+    return ", ".join(items)
 
 
 def _columns(frame: pd.DataFrame) -> str:

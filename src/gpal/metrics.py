@@ -77,24 +77,28 @@ class Settling:
     settle_index: int | None  # k of the first model that stays in the band (None if never)
     e0: float
     ef: float
+    band_fraction: float = BAND_FRACTION
 
     @property
     def band(self) -> float:
-        return BAND_FRACTION * (self.e0 - self.ef)
+        return self.band_fraction * (self.e0 - self.ef)
 
 
-def settle(errors: np.ndarray, min_settled: int = MIN_SETTLED) -> Settling:
-    """Apply the settling rule to ``errors`` = (e_0, ..., e_K)."""
+def settle(
+    errors: np.ndarray, min_settled: int = MIN_SETTLED, band_fraction: float = BAND_FRACTION
+) -> Settling:
+    """Apply the settling rule to ``errors`` = (e_0, ..., e_K), with a band of
+    ``band_fraction`` (e_0 - e_K) (the metrics use 2 %; a stopping rule may differ)."""
     e = np.asarray(errors, dtype=np.float64)
     if e.size == 0 or not np.all(np.isfinite(e)):
-        return Settling(False, None, float("nan"), float("nan"))
+        return Settling(False, None, float("nan"), float("nan"), band_fraction)
     e0, ef = float(e[0]), float(e[-1])
-    band = BAND_FRACTION * (e0 - ef)
+    band = band_fraction * (e0 - ef)
     if band <= 0:
-        return Settling(False, None, e0, ef)
+        return Settling(False, None, e0, ef, band_fraction)
     outside = np.flatnonzero(np.abs(e - ef) > band)
     s = int(outside[-1]) + 1 if outside.size else 0
-    return Settling(e.size - s >= min_settled, s, e0, ef)
+    return Settling(e.size - s >= min_settled, s, e0, ef, band_fraction)
 
 
 def _at(models: pd.DataFrame, settling: Settling, column: str) -> float | None:

@@ -548,7 +548,8 @@ class Part:
     value: object
 
 
-def _md(parts: Sequence[Part]) -> str:
+def markdown(parts: Sequence[Part]) -> str:
+    """The report parts as Markdown."""
     lines: list[str] = []
     for part in parts:
         if part.kind in ("h1", "h2"):
@@ -694,7 +695,7 @@ def write_report(
         ),
         Part("table", loo),
     ]
-    write_text(out_md, _md(parts))
+    write_text(out_md, markdown(parts))
     if out_html is not None:
         write_text(out_html, render_html(parts, "Reproduction report", Path(out_md).parent))
     if out_facts is not None:

@@ -97,3 +97,26 @@ def check_trial_settings(settings: Mapping[str, object], prefix: str = "--settin
     schema = config_schema()
     trial = {**schema["properties"]["trial"], "required": [], "$defs": schema["$defs"]}
     check(settings, trial, prefix)
+
+
+def check_stopping_section(section: object, prefix: str = "--settings-json") -> None:
+    """The config's ``stopping`` section (stop, rules, evaluation) against its schema."""
+    schema = config_schema()
+    check(section, {**schema["properties"]["stopping"], "$defs": schema["$defs"]}, prefix)
+
+
+def check_stopping_settings(
+    settings: Mapping[str, object], prefix: str = "--settings-json"
+) -> None:
+    """A trial's ``stop`` (a rule name or null) and ``stopping`` (the rules' parameters)."""
+    schema = config_schema()
+    section = schema["properties"]["stopping"]
+    wanted = {
+        "type": "object",
+        "properties": {
+            "stop": section["properties"]["stop"],
+            "stopping": section["properties"]["rules"],
+        },
+        "$defs": schema["$defs"],
+    }
+    check({k: v for k, v in settings.items() if k in ("stop", "stopping")}, wanted, prefix)

@@ -18,6 +18,8 @@ import pandas as pd
 
 from gpal.gp import FitRecord, FitSettings, GridPosterior, Learner
 from gpal.seeding import stream
+from gpal.signals import SignalTracker
+from gpal.stopping import TruthFreeTrace, make_rule
 from gpal.strategies import StepView, make_strategy, parse_horizon
 from gpal.surfaces import Surface
 
@@ -60,6 +62,10 @@ class TrialConfig:
     budget_fraction: float = 0.5
     variance_stop: float | None = None
     fit: FitSettings = field(default_factory=FitSettings)
+    #: A stopping rule that may end the trial early (None: the budget ends it), and the
+    #: parameters of the rules by name (``stopping.rules`` of the config).
+    stop: str | None = None
+    stopping: dict[str, dict[str, object]] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "horizon", str(self.horizon))  # "3" and 3 are one horizon
@@ -99,6 +105,8 @@ class TrialConfig:
             raise TrialConfigError(f"n0 {self.n0} must be >= 1 (the paper uses 10)")
         if self.fit.mode not in ("paper", "fast"):
             raise TrialConfigError(f"fit mode {self.fit.mode!r} is unknown: use paper or fast")
+        if self.stop is not None:
+            make_rule(self.stop, self.stopping)  # an unknown rule or parameter: one line
 
     def as_dict(self) -> dict[str, object]:
         return asdict(self)
@@ -214,6 +222,9 @@ def run_trial(
 ) -> pd.DataFrame:
     """Run one trial and return its trace, one row per sample (see ``storage.TRACE_SCHEMA``).
 
+    The trial ends when the budget is spent, the strategy has no cell left, the mean
+    variance falls below ``variance_stop``, or the stopping rule ``config.stop`` fires on
+    the truth-free columns of the rows so far; the last row's ``stop_reason`` says which.
     ``observer``, if given, is called after every model update (benchmarks use it to
     compare other fits on the same data); it cannot change the trial.
     """
@@ -236,6 +247,9 @@ def run_trial(
     learner = Learner(surface.grid.coords, n_max, config.fit)
     rows: list[dict[str, object]] = []
     posterior: GridPosterior | None = None
+    signals = SignalTracker(np.isfinite(surface.truth))
+    rule = make_rule(config.stop, config.stopping) if config.stop is not None else None
+    stop_reason = "budget"
 
     while len(rover.cells) < n_max:
         started = time.perf_counter()
@@ -249,6 +263,7 @@ def run_trial(
         else:
             chosen = strategy.next_cell(rover.view(horizon, posterior))
             if chosen is None:
+                stop_reason = "path_end"
                 break
             cell = chosen
         step = rover.move_to(cell)
@@ -265,10 +280,12 @@ def run_trial(
             "distance_3d_cum": rover.distance_3d_cum if surface.elevation is not None else None,
         }
         if n + 1 >= config.n0:
+            signals.before_update(posterior, cell, float(observed[cell]))
             record = learner.update(rover.cells, observed[rover.cells])
             posterior = learner.posterior
             assert posterior is not None
             row.update(_model_columns(surface, observed, rover, horizon, posterior, record))
+            row.update(signals.after_update(posterior, record))
         row["step_seconds"] = time.perf_counter() - started  # without the observer's time
         rows.append(row)
         if observer is not None and n + 1 >= config.n0:
@@ -290,8 +307,16 @@ def run_trial(
             and config.variance_stop is not None
             and float(np.mean(posterior.variance)) < config.variance_stop
         ):
+            stop_reason = "variance_stop"
             break
+        if rule is not None and posterior is not None:
+            flags = rule.stop_flags(TruthFreeTrace.from_rows(rows, rule.needs))  # no truth
+            if flags[-1]:
+                stop_reason = f"rule:{config.stop}"
+                break
 
+    if rows:
+        rows[-1]["stop_reason"] = stop_reason
     if posterior is None and rows:  # a path shorter than n0 fits one model at its end
         record = learner.update(rover.cells, observed[rover.cells])
         assert learner.posterior is not None

@@ -26,9 +26,15 @@ KEY_COLUMNS = ("surface", "strategy", "horizon", "seed")
 #: Columns that measure time, not results; excluded when traces are compared.
 TIMING_COLUMNS = ("fit_seconds", "step_seconds")
 #: Version of the trace layout, in every trace's metadata (``gpal.trace_schema_version``).
-#: Changes are additive (new nullable columns), so readers accept every older version;
-#: traces written before the key existed are version 0.
-TRACE_SCHEMA_VERSION = 1
+#: Changes are additive (new nullable columns, :data:`ADDED_IN_VERSION`), so readers accept
+#: every older version and read the columns it lacks as null; traces written before the
+#: key existed are version 0.
+TRACE_SCHEMA_VERSION = 2
+#: The columns each schema version added: version 2 the truth-free stopping signals and
+#: the reason the trial ended.
+ADDED_IN_VERSION: dict[int, tuple[str, ...]] = {
+    2: ("mean_change", "hp_change", "nlpd_ahead", "stop_reason"),
+}
 
 TRACE_SCHEMA = pa.schema(
     [
@@ -55,6 +61,9 @@ TRACE_SCHEMA = pa.schema(
         pa.field("var_mean_local", pa.float64()),
         pa.field("var_max_local", pa.float64()),
         pa.field("loo_rmse", pa.float64()),
+        pa.field("mean_change", pa.float64()),
+        pa.field("hp_change", pa.float64()),
+        pa.field("nlpd_ahead", pa.float64()),
         pa.field("constant", pa.float64()),
         pa.field("noise", pa.float64()),
         pa.field("outputscale", pa.float64()),
@@ -67,6 +76,7 @@ TRACE_SCHEMA = pa.schema(
         pa.field("pred_argmin_x1", pa.float64()),
         pa.field("pred_argmin_x2", pa.float64()),
         pa.field("fit_seconds", pa.float64()),
+        pa.field("stop_reason", pa.string()),
         pa.field("step_seconds", pa.float64(), nullable=False),
     ]
 )
@@ -80,10 +90,18 @@ COLUMN_DOCS = {
     "rmse_local": "RMSE over the strategy's horizon square around the rover",
     "rmse_unvisited": "RMSE over cells not yet visited (the authors' definition, D3)",
     "loo_rmse": "leave-one-out RMSE of the GP on its training data (truth-free)",
+    "mean_change": "RMS change of the posterior mean over the valid cells since the previous "
+    "model (truth-free; null at the first model)",
+    "hp_change": "at a refit: the largest relative change |new / old - 1| of the output scale, "
+    "lengthscales and noise since the previous refit (truth-free; null at other rows)",
+    "nlpd_ahead": "negative log predictive density of this row's observation under the model "
+    "before it was added (one-step-ahead check, truth-free; null at the first model)",
     "nll": "negative log marginal likelihood per sample at the fitted hyperparameters",
     "jitter": "diagonal jitter the Cholesky factor needed (0 if none)",
     "refit": "whether hyperparameters were (re)fitted at this step",
     "pred_argmin_cell": "cell of the posterior mean's minimum",
+    "stop_reason": "on the last row only, why the trial ended: budget, path_end (the "
+    "strategy had no cell left), variance_stop, or rule:NAME (a stopping rule)",
 }
 
 
@@ -182,8 +200,24 @@ def read_metadata(path: Path) -> dict[str, object]:
     return {k.decode(): json.loads(v) for k, v in raw.items() if k.decode().startswith("gpal.")}
 
 
+def schema_version(metadata: Mapping[bytes, bytes] | None) -> int:
+    """The trace schema version a file's metadata declares (0 if it declares none)."""
+    raw = (metadata or {}).get(b"gpal.trace_schema_version")
+    try:
+        return int(json.loads(raw)) if raw is not None else 0
+    except (ValueError, TypeError):
+        return -1  # not a version: validate_trace names it
+
+
+def added_after(version: int) -> set[str]:
+    """Columns a trace of schema ``version`` may lack: those later versions added."""
+    return {name for v, names in ADDED_IN_VERSION.items() if v > version for name in names}
+
+
 def validate_trace(path: Path) -> pa.Schema:
-    """Raise :class:`TraceError` unless ``path`` exists and carries the trace schema."""
+    """Raise :class:`TraceError` unless ``path`` exists and carries the trace schema of its
+    version: every column of :data:`TRACE_SCHEMA` with its type, in order, except columns
+    added after the file's version, which it may lack. Returns the file's schema."""
     path = Path(path)
     if not path.exists():
         raise TraceError(f"expected trace {path} is missing: rerun the trial (snakemake -j2)")
@@ -191,9 +225,16 @@ def validate_trace(path: Path) -> pa.Schema:
         schema = pq.read_schema(path)
     except (OSError, pa.ArrowInvalid) as err:
         raise TraceError(f"trace {path} is unreadable ({err}): delete it and rerun") from None
+    version = schema_version(schema.metadata)
+    if not 0 <= version <= TRACE_SCHEMA_VERSION:
+        raise TraceError(
+            f"trace {path} declares trace schema version {version}, but this gpal reads "
+            f"versions 0 to {TRACE_SCHEMA_VERSION}: use the gpal that wrote it, or rerun the trial"
+        )
     got = schema.remove_metadata()
-    if not got.equals(TRACE_SCHEMA):
-        missing = sorted(set(TRACE_SCHEMA.names) - set(got.names))
+    missing = sorted(set(TRACE_SCHEMA.names) - set(got.names) - added_after(version))
+    wanted = pa.schema([f for f in TRACE_SCHEMA if f.name in set(got.names)])
+    if missing or not got.equals(wanted):
         raise TraceError(
             f"trace {path} does not match the trace schema (missing {missing or 'none'}, "
             "or types differ): delete it and rerun the trial"
@@ -201,15 +242,29 @@ def validate_trace(path: Path) -> pa.Schema:
     return schema
 
 
+def read_table(path: Path) -> pa.Table:
+    """A validated trace file as a table of the current schema: the columns its version
+    predates are added as nulls, so every reader sees one layout."""
+    validate_trace(path)
+    table = pq.read_table(path)
+    for index, field in enumerate(TRACE_SCHEMA):
+        if field.name not in table.column_names:
+            table = table.add_column(index, field, pa.nulls(table.num_rows, field.type))
+    return table
+
+
 #: Model columns that may be null after the first model: no DEM on the flat benchmarks,
-#: and no unvisited cell left once every cell is visited.
-MAY_BE_NULL = frozenset({"distance_3d_cum", "rmse_unvisited"})
+#: no unvisited cell left once every cell is visited, signals that compare with a
+#: previous model or refit (none at the first), and the stop reason (last row only).
+MAY_BE_NULL = frozenset(
+    {"distance_3d_cum", "rmse_unvisited", "mean_change", "hp_change", "nlpd_ahead", "stop_reason"}
+)
 
 #: Columns that hold a distance, an error or a variance: a negative value is nonsense.
 NON_NEGATIVE = (
     "distance", "distance_cum", "distance_3d_cum", "rmse_true", "rmse_obs", "rmse_local",
     "rmse_unvisited", "var_mean", "var_max", "var_mean_local", "var_max_local", "loo_rmse",
-    "noise", "outputscale", "lengthscale1", "lengthscale2", "jitter",
+    "mean_change", "hp_change", "noise", "outputscale", "lengthscale1", "lengthscale2", "jitter",
 )  # fmt: skip
 
 
@@ -260,10 +315,9 @@ def trace_problem(path: Path) -> str | None:
     import pyarrow.compute as pc
 
     try:
-        validate_trace(path)
+        table = read_table(path)
     except TraceError as err:
         return str(err)
-    table = pq.read_table(path)
     steps = table.column("step").to_numpy()
     fitted = np.flatnonzero(table.column("rmse_true").is_valid().to_numpy(zero_copy_only=False))
     first = int(fitted[0]) if fitted.size else len(steps)
@@ -296,8 +350,8 @@ def trace_problem(path: Path) -> str | None:
 
 
 def read_trace(path: Path) -> pd.DataFrame:
-    validate_trace(path)
-    return pq.read_table(path).to_pandas()
+    """A trace file as a DataFrame of the current schema (see :func:`read_table`)."""
+    return read_table(path).to_pandas()
 
 
 SURFACE_SCHEMA = pa.schema(

@@ -34,8 +34,10 @@ MAX_TRIALS = 100_000
 
 def check_plan(config):
     """Checks that need two fields, made before the DAG is built: a horizon the strategy
-    does not take, an initial walk as long as the budget, no trial at all, or more trials
-    than a run can hold. One line, then exit 1."""
+    does not take, an initial walk as long as the budget, a stopping rule its parameters
+    cannot build, no trial at all, or more trials than a run can hold. One line, then
+    exit 1."""
+    from gpal.stopping import RULES, StoppingError, make_rule
     from gpal.strategies import REGISTRY
     from gpal.surfaces import nominal_cells
 
@@ -60,6 +62,12 @@ def check_plan(config):
                     f"config: trial.n0 = {n0} is not below the budget of {budget} samples on "
                     f"{surface} (budget_fraction {fraction}): lower n0 or raise budget_fraction"
                 )
+    stop, rules = config["stopping"]["stop"], config["stopping"]["rules"]
+    try:
+        for name in RULES if stop is None else [stop]:  # a bad combination, before the DAG
+            make_rule(name, rules)
+    except StoppingError as err:
+        raise SystemExit(f"config: stopping: {err}") from None
     if trials == 0:
         raise SystemExit(
             "config: no trial left (every strategy has seeds: 0 or no surface is listed): "
@@ -239,11 +247,22 @@ def all_traces():
 
 
 def trial_settings(strategy):
-    """The JSON settings of one strategy's trials: global trial settings + its own fit."""
+    """The JSON settings of one strategy's trials: global trial settings + its own fit,
+    and, only when `stopping.stop` names a rule, that rule and the rules' parameters (a
+    budget-bound run passes exactly the settings it passed before rules existed, so its
+    trials are not rerun)."""
     settings = {key: value for key, value in config["trial"].items()}
     fit = {**config["trial"]["fit"], **config["strategies"].get(strategy, {}).get("fit", {})}
     settings["fit"] = {key: value for key, value in fit.items() if key != "mode"}
+    stopping = config["stopping"]
+    if stopping["stop"] is not None:
+        settings |= {"stop": stopping["stop"], "stopping": stopping["rules"]}
     return json.dumps(settings, sort_keys=True)
+
+
+def stopping_settings():
+    """The config's `stopping` section as JSON, for `gpal stopping`."""
+    return json.dumps(config["stopping"], sort_keys=True)
 
 
 def expected_settings():

@@ -1,0 +1,59 @@
+"""Stopping rules, registered by name (like the strategies).
+
+Built-in rules are the modules of this package; each uses ``@register_rule``. A rule
+reads only the truth-free columns of a trace (:class:`TruthFreeTrace`) and is
+configured by the ``stopping.rules`` section of the config.
+"""
+
+from __future__ import annotations
+
+import importlib
+import pkgutil
+
+from gpal.stopping.base import (
+    OTHER_COLUMNS,
+    RULES,
+    SIGNAL_COLUMNS,
+    TRUTH_COLUMNS,
+    RuleInfo,
+    SignalMissingError,
+    StoppingError,
+    StoppingRule,
+    TruthColumnError,
+    TruthFreeTrace,
+    first_stop,
+    held,
+    make_rule,
+    register_rule,
+    rule_info,
+)
+
+_INFRASTRUCTURE = {"base"}
+
+
+def _discover() -> None:
+    """Import every rule module of this package."""
+    for module in pkgutil.iter_modules(__path__):
+        if module.name not in _INFRASTRUCTURE:
+            importlib.import_module(f"{__name__}.{module.name}")
+
+
+_discover()
+
+__all__ = [
+    "OTHER_COLUMNS",
+    "RULES",
+    "SIGNAL_COLUMNS",
+    "TRUTH_COLUMNS",
+    "RuleInfo",
+    "SignalMissingError",
+    "StoppingError",
+    "StoppingRule",
+    "TruthColumnError",
+    "TruthFreeTrace",
+    "first_stop",
+    "held",
+    "make_rule",
+    "register_rule",
+    "rule_info",
+]

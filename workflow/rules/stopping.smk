@@ -1,0 +1,35 @@
+"""Stopping rules on the run's traces: `snakemake -j2 stopping` (not part of `all`).
+
+No trial is run: `gpal stopping` applies every rule to every trace in the database and
+compares each stop with the truth-based convergence (docs/stopping.md).
+"""
+
+
+rule write_stopping:
+    input:
+        database="results/gpal.duckdb",
+    output:
+        report="results/stopping.md",
+        table="results/stopping.csv",
+        trials="results/stopping_trials.csv",
+        figure="results/figures/stopping_lag_excess.png",
+    conda:
+        ENV
+    log:
+        "results/logs/write_stopping.log",
+    threads: 1
+    resources:
+        mem_mb=2000,
+        runtime=30,
+    params:
+        settings=stopping_settings(),
+    shell:
+        "gpal stopping --database {input.database} --settings-json {params.settings:q}"
+        " --out {output.report} --csv {output.table} --trials-csv {output.trials}"
+        " --figure {output.figure} 2> {log}"
+
+
+rule stopping:
+    default_target: False
+    input:
+        rules.write_stopping.output,
