@@ -55,6 +55,22 @@ BAD = {
     "bad fit key": ({"--settings-json": '{"fit": {"epochs": 3}}'}, ["iterations", "lr"]),
     "invalid json": ({"--settings-json": "{budget"}, ["not valid JSON"]),
     "bad fit mode": ({"--fit": "slow"}, ["slow", "paper", "fast"]),
+    "unknown stopping rule": ({"--stop": "never"}, ["never", "mean_change", "variance_ratio"]),
+    "stopping threshold 0": (
+        {
+            "--stop": "mean_change",
+            "--settings-json": '{"stopping": {"mean_change": {"threshold": 0}}}',
+        },
+        ["stopping.mean_change.threshold", "0"],
+    ),
+    "unknown stopping parameter": (
+        {"--settings-json": '{"stop": "loo_settle", "stopping": {"loo_settle": {"limit": 1}}}'},
+        ["'limit'", "band_fraction, window"],
+    ),
+    "contradicting stop": (
+        {"--stop": "mean_change", "--settings-json": '{"stop": "loo_settle"}'},
+        ["--stop mean_change contradicts stop 'loo_settle'"],
+    ),
 }
 
 
@@ -102,3 +118,23 @@ def test_tiny_trial_runs_and_reports_progress(tmp_path: Path) -> None:
         config["n0"] == 3 and config["fit"]["iterations"] == 5 and config["fit"]["mode"] == "paper"
     )
     assert sorted(p.name for p in out.parent.iterdir()) == [out.name]
+
+
+def test_a_stopping_rule_ends_a_trial_early_and_the_trace_says_why(tmp_path: Path) -> None:
+    grid = Grid(np.linspace(-1, 1, 5), np.linspace(-1, 1, 5))
+    surface = Surface("tiny", grid, grid.coords[:, 0] ** 2, "gaussian", 0.02)
+    surface_file = tmp_path / "tiny.parquet"
+    write_surface(surface, surface_file)
+    out = tmp_path / "trace.parquet"
+    settings = {"n0": 3, "budget_fraction": 0.8, "fit": {"iterations": 5},
+                "stopping": {"variance_ratio": {"threshold": 0.99}}}  # fmt: skip
+    result = _gpal(
+        "trial", "--surface", "tiny", "--surface-file", str(surface_file),
+        "--strategy", "gpal", "--horizon", "1", "--seed", "0", "--stop", "variance_ratio",
+        "--settings-json", json.dumps(settings), "--out", str(out), cwd=tmp_path,
+    )  # fmt: skip
+    assert result.returncode == 0, result.stderr
+    trace = read_trace(out)
+    assert len(trace) < 20 and trace.stop_reason.iloc[-1] == "rule:variance_ratio"
+    config = read_metadata(out)["gpal.trial_config"]
+    assert config["stop"] == "variance_ratio" and config["stopping"] == settings["stopping"]

@@ -227,7 +227,8 @@ def choose(
 ) -> tuple[dict[str, dict[str, object]], float, int]:
     """The setting of ``rule`` that meets the goal on the largest share of ``trials``
     (ties: fewer false stops, then the first in config order), that share, and how
-    many trials it was measured on."""
+    many trials it was measured on (0: no trial records the rule's signals; the setting
+    is then the first, i.e. nothing was chosen)."""
     build = cached_builder()
     best: tuple[tuple[float, float], int, dict, int] | None = None
     for index, setting in enumerate(settings):
@@ -268,12 +269,15 @@ def evaluate(
     for name in sorted(RULES):
         settings = candidate_settings(name, grids, base)
         setting, share, measured = choose(name, settings, choosing)
+        if not measured:  # nothing to choose on: the configured parameters
+            setting = {**base, name: dict(base.get(name, {}))}
         rule = make_rule(name, setting)
         parameters = {m: setting.get(m, {}) for m in (name, *members_of(name, setting))}
         chosen.append(
             {
                 "rule": name,
-                "parameters": json.dumps(parameters, sort_keys=True),
+                "parameters": json.dumps(parameters, sort_keys=True)
+                + ("" if measured else " (configured: no choosing trial records its signals)"),
                 "candidates": len(settings),
                 "choosing_trials": measured,
                 "choosing_share_meeting_goal": share if measured else None,

@@ -115,12 +115,17 @@ def plot_lag_excess(evaluation: Evaluation, out: Path) -> None:
     rules = list(evaluation.chosen.rule)
     surfaces = sorted(frame.surface.unique())
     colours = dict(zip(surfaces, plt.get_cmap("tab10").colors, strict=False))
+    lag = 100 * held.lag_fraction.astype(float)
+    excess = 100 * held.excess.astype(float)
+    xlim = (-100.0, max(200.0, 1.2 * float(lag.max())) if len(lag) else 200.0)
+    ylim = (min(-50.0, 1.2 * float(excess.min())) if len(excess) else -50.0,
+            max(1000.0, 1.2 * float(excess.max())) if len(excess) else 1000.0)  # fmt: skip
     fig, axes = plt.subplots(1, len(rules), figsize=(3.6 * len(rules), 3.6), squeeze=False)
     notes = []
     for ax, rule in zip(axes[0], rules, strict=True):
         mine = held[held.rule == rule]
-        ax.axvspan(0, 100 * GOAL_LAG, ymin=0, ymax=1, color="0.92", zorder=0)
-        ax.axhline(100 * GOAL_EXCESS, color="0.5", lw=0.8, ls="--")
+        goal_lag, goal_excess = 100 * GOAL_LAG, 100 * GOAL_EXCESS
+        ax.fill_between([0, goal_lag], ylim[0], goal_excess, color="0.88", lw=0, zorder=0)
         ax.axvline(0, color="0.5", lw=0.8)
         for surface, group in mine.groupby("surface"):
             ax.scatter(
@@ -133,6 +138,8 @@ def plot_lag_excess(evaluation: Evaluation, out: Path) -> None:
             )
         ax.set_xscale("symlog", linthresh=20)
         ax.set_yscale("symlog", linthresh=10)
+        ax.set_xlim(*xlim)
+        ax.set_ylim(*ylim)
         ax.set_title(rule, fontsize=10)
         ax.set_xlabel("lag (% of the convergence sample)")
         if not len(mine):
@@ -148,8 +155,9 @@ def plot_lag_excess(evaluation: Evaluation, out: Path) -> None:
     if handles:
         fig.legend(handles, labels, loc="center left", bbox_to_anchor=(1.0, 0.5), fontsize=8)
     fig.suptitle(
-        "Stops on held-out converged trials; shaded: lag within the goal's 20 %, "
-        "dashed: 10 % excess",
+        "Stops on held-out converged trials of "
+        f"{', '.join(evaluation.strategies)}; shaded: the goal (stop not before convergence, "
+        f"at most {100 * GOAL_LAG:.0f} % after it, at most {100 * GOAL_EXCESS:.0f} % excess RMSE)",
         fontsize=9,
     )
     fig.tight_layout()

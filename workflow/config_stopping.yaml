@@ -1,0 +1,13 @@
+# The stopping rules' evaluation grid (docs/stopping.md): gpal trials only, fast fit
+# mode, 24 seeds per surface and horizon; seeds of even rank (0, 2, ..., 22) choose the
+# rules' parameters, those of odd rank (1, 3, ..., 23) are held out. 6 surfaces x 3
+# horizons x 24 seeds = 432 trials. Merged over workflow/config.yaml. Run it in a clone
+# of its own, so that its results/ do not replace the default study's:
+#   snakemake -j2 --configfile workflow/config_stopping.yaml stopping
+trial:
+  fit:
+    mode: fast
+strategies:
+  spiral: {seeds: 0}
+  boustrophedon: {seeds: 0}
+  gpal: {horizons: ["1", "3", "global"], seeds: 24}
