@@ -146,7 +146,7 @@ def test_every_registered_rule_is_evaluated_on_every_trial_of_every_strategy() -
     assert sorted(evaluation.chosen.rule) == sorted(RULES)
     assert len(evaluation.outcomes) == len(RULES) * len(trials)
     spiral = evaluation.outcomes[evaluation.outcomes.strategy == "spiral"]
-    assert set(spiral.half) == {CHOOSE}  # seed 0's half, though nothing was chosen on it
+    assert set(spiral.half) == {HELD_OUT}  # nothing is chosen on it, so all of it is reported
 
 
 def test_a_rule_without_its_signals_is_not_evaluated() -> None:

@@ -108,9 +108,12 @@ def test_trace_records_jitter_of_a_failed_cholesky(
     assert (models["jitter"] > 0).all()
     assert (plain.loc[plain["rmse_true"].notna(), "jitter"] == 0).all()
     numeric = models.select_dtypes("number").drop(columns=["fit_seconds", "step_seconds"])
+    # the signals that compare with the previous model have none to compare with at the first
+    previous = ["mean_change", "hp_change", "nlpd_ahead"]
     assert np.isfinite(
-        numeric.drop(columns=["distance_3d_cum"], errors="ignore").to_numpy(float)
+        numeric.drop(columns=["distance_3d_cum", *previous], errors="ignore").to_numpy(float)
     ).all()
+    assert np.isfinite(numeric[previous].iloc[1:].to_numpy(float)).all()
     # the jitter (1e-10 x the mean diagonal) barely moves the posterior
     np.testing.assert_allclose(models["rmse_true"], plain["rmse_true"].dropna(), rtol=1e-4)
     assert list(trace["cell"]) == list(plain["cell"])

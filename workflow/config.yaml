@@ -81,12 +81,19 @@ stopping:
   # The evaluation: parameters are chosen on half of the seeds of `strategies` (even
   # ranks) among these candidate values, and the report is measured on the other half.
   # all_of without candidates of its own tries every pair of its members' candidates.
+  # The ranges were set after looking at fast gpal trials of seeds 0 and 2 (choosing
+  # half) on parabola and parabola_noisy: the noiseless parabola's relative mean change
+  # and variance ratio reach 1e-4 before its RMSE settles.
   evaluation:
     strategies: [gpal]
     candidates:
-      loo_settle: {band_fraction: [0.01, 0.02, 0.05, 0.1], window: [5, 10, 20, 40]}
-      mean_change: {threshold: [0.001, 0.002, 0.005, 0.01, 0.02, 0.05], window: [1, 3, 10, 30]}
-      variance_ratio: {threshold: [0.01, 0.02, 0.05, 0.1, 0.2, 0.5], window: [1, 3, 10, 30]}
+      loo_settle: {band_fraction: [0.005, 0.01, 0.02, 0.05, 0.1, 0.2], window: [5, 10, 20, 40]}
+      mean_change:
+        threshold: [1.0e-5, 3.0e-5, 1.0e-4, 3.0e-4, 1.0e-3, 3.0e-3, 1.0e-2, 3.0e-2]
+        window: [1, 3, 10, 30]
+      variance_ratio:
+        threshold: [1.0e-4, 3.0e-4, 1.0e-3, 3.0e-3, 1.0e-2, 3.0e-2, 0.1]
+        window: [1, 3, 10, 30]
       all_of: {}
 
 # Validation of the fast fit mode against paper mode (target `fast_vs_paper`): the same

@@ -16,7 +16,8 @@ the rule does not stop.
 Fair evaluation: the seeds of the evaluated strategies are sorted and split by rank,
 even ranks (1st, 3rd, ...) *choose* each rule's parameters, odd ranks are *held out*;
 the parameters chosen maximise the share of choosing trials that meet the goal, and
-everything reported is measured on the held-out trials only.
+everything reported is measured on the held-out trials only. The trials of the other
+strategies choose nothing, so all of them are reported.
 """
 
 from __future__ import annotations
@@ -291,7 +292,8 @@ def evaluate(
                 "strategy": strategy,
                 "horizon": horizon,
                 "seed": seed,
-                "half": split.get(seed, HELD_OUT if strategy not in strategies else None),
+                # nothing is chosen on other strategies' trials: all of them are reported
+                "half": split[seed] if strategy in strategies else HELD_OUT,
                 "converged": trial.converged,
                 "converge_samples": trial.converge_samples,
                 "evaluable": evaluable(rule, trial),

@@ -58,8 +58,12 @@ def limits(row: Mapping[str, object]) -> str:
     """Which of the goal's conditions a rule misses on the held-out trials, with values."""
     missed = []
     within, excess, false = row["within_20pct"], row["excess_median_pct"], row["false_stops"]
+    if not row["evaluated"]:
+        return "no held-out trial records its signals"
+    if not row["converged"]:
+        return "no held-out trial it was evaluated on converged, so lag and excess are unmeasured"
     if within is None or excess is None or false is None:
-        return "no converged trial records its signals"
+        return "a goal figure is missing"
     if within < GOAL_WITHIN_SHARE:  # type: ignore[operator]
         missed.append(
             f"stops within 20 % of convergence in {100 * within:.0f} % of converged trials"
@@ -96,7 +100,8 @@ def split_text(evaluation: Evaluation) -> str:
         f"chose each rule's parameters (the candidate values of `stopping.evaluation` in the "
         f"config), maximising the share of their trials that meet the goal; seeds {held} "
         "(odd ranks) are held out, and every figure below is measured on them only. No "
-        "parameter was chosen on a held-out trial."
+        "parameter was chosen on a held-out trial. The trials of other strategies chose "
+        "nothing and are all reported."
     )
 
 
