@@ -31,6 +31,7 @@ include: "workflow/rules/animations.smk"
 include: "workflow/rules/report.smk"
 include: "workflow/rules/followup.smk"
 include: "workflow/rules/benchmarks.smk"
+include: "workflow/rules/stopping.smk"
 
 
 rule all:

@@ -3,7 +3,7 @@ description: gpal workflow configuration
 type: object
 additionalProperties: false
 required:
-  [results_dir, report_sections, raw_files, derived_dems, surfaces, noise_model, trial, strategies, metrics]
+  [results_dir, report_sections, raw_files, derived_dems, surfaces, noise_model, trial, strategies, metrics, stopping]
 properties:
   results_dir:
     type: string
@@ -142,11 +142,95 @@ properties:
     required: [min_settled]
     properties:
       min_settled: {type: integer, minimum: 1}
+  stopping:
+    type: object
+    additionalProperties: false
+    required: [stop, rules, evaluation]
+    properties:
+      stop:
+        description: "a rule that ends every trial early; null: the budget ends it (the paper's design)"
+        enum: [null, loo_settle, mean_change, variance_ratio, all_of]
+      rules: {$ref: "#/$defs/stopping_rules"}
+      evaluation:
+        type: object
+        additionalProperties: false
+        required: [strategies, candidates]
+        properties:
+          strategies:
+            type: array
+            minItems: 1
+            items: {type: string}
+            description: "strategies whose trials choose the parameters and state the goal"
+          candidates:
+            type: object
+            additionalProperties: false
+            description: "per rule, per parameter: the values tried on the choosing half"
+            properties:
+              loo_settle:
+                type: object
+                additionalProperties: false
+                properties:
+                  band_fraction: {type: array, minItems: 1, items: {type: number, exclusiveMinimum: 0}}
+                  window: {type: array, minItems: 1, items: {type: integer, minimum: 1}}
+              mean_change:
+                type: object
+                additionalProperties: false
+                properties:
+                  threshold: {type: array, minItems: 1, items: {type: number, exclusiveMinimum: 0}}
+                  window: {type: array, minItems: 1, items: {type: integer, minimum: 1}}
+              variance_ratio:
+                type: object
+                additionalProperties: false
+                properties:
+                  threshold: {type: array, minItems: 1, items: {type: number, exclusiveMinimum: 0}}
+                  window: {type: array, minItems: 1, items: {type: integer, minimum: 1}}
+              all_of:
+                type: object
+                additionalProperties: false
+                description: "empty: the product of its members' candidates"
+                properties:
+                  rules:
+                    type: array
+                    minItems: 1
+                    items: {$ref: "#/$defs/rule_list"}
 $defs:
   budget_samples:
     type: integer
     minimum: 1
     description: a fixed number of samples per trial, initial walk included
+  stopping_rules:
+    type: object
+    additionalProperties: false
+    description: "parameters of the stopping rules (defaults: src/gpal/stopping/<rule>.py)"
+    properties:
+      loo_settle:
+        type: object
+        additionalProperties: false
+        properties:
+          band_fraction: {type: number, exclusiveMinimum: 0}
+          window: {type: integer, minimum: 1}
+      mean_change:
+        type: object
+        additionalProperties: false
+        properties:
+          threshold: {type: number, exclusiveMinimum: 0}
+          window: {type: integer, minimum: 1}
+      variance_ratio:
+        type: object
+        additionalProperties: false
+        properties:
+          threshold: {type: number, exclusiveMinimum: 0}
+          window: {type: integer, minimum: 1}
+      all_of:
+        type: object
+        additionalProperties: false
+        properties:
+          rules: {$ref: "#/$defs/rule_list"}
+  rule_list:
+    type: array
+    minItems: 2
+    uniqueItems: true
+    items: {enum: [loo_settle, mean_change, variance_ratio]}
   surface:
     type: string
     description: a surface name; the workflow sets the allowed names from the catalog

@@ -111,3 +111,26 @@ def sample_budget(budget_fraction: float, budget_samples: int | None, cells: int
         return int(budget_samples)
     # round first: 0.07 * 100 is 7.000000000000001 in floating point and would give 8
     return math.ceil(round(budget_fraction * cells, 9))
+
+
+def check_stopping_section(section: object, prefix: str = "--settings-json") -> None:
+    """The config's ``stopping`` section (stop, rules, evaluation) against its schema."""
+    schema = config_schema()
+    check(section, {**schema["properties"]["stopping"], "$defs": schema["$defs"]}, prefix)
+
+
+def check_stopping_settings(
+    settings: Mapping[str, object], prefix: str = "--settings-json"
+) -> None:
+    """A trial's ``stop`` (a rule name or null) and ``stopping`` (the rules' parameters)."""
+    schema = config_schema()
+    section = schema["properties"]["stopping"]
+    wanted = {
+        "type": "object",
+        "properties": {
+            "stop": section["properties"]["stop"],
+            "stopping": section["properties"]["rules"],
+        },
+        "$defs": schema["$defs"],
+    }
+    check({k: v for k, v in settings.items() if k in ("stop", "stopping")}, wanted, prefix)

@@ -64,8 +64,10 @@ def budget_source(surface):
 
 def check_plan(config):
     """Checks that need two fields, made before the DAG is built: a horizon the strategy
-    does not take, an initial walk as long as the budget, no trial at all, or more trials
-    than a run can hold. One line, then exit 1."""
+    does not take, an initial walk as long as the budget, a stopping rule its parameters
+    cannot build, no trial at all, or more trials than a run can hold. One line, then
+    exit 1."""
+    from gpal.stopping import RULES, StoppingError, make_rule
     from gpal.strategies import REGISTRY
     from gpal.surfaces import nominal_cells
 
@@ -98,6 +100,12 @@ def check_plan(config):
         check_declared_horizons("validation.horizons", "gpal", spec["horizons"])
         if spec.get("shadow"):
             check_declared_horizons("validation.shadow.horizons", "gpal", spec["shadow"]["horizons"])
+    stop, rules = config["stopping"]["stop"], config["stopping"]["rules"]
+    try:
+        for name in RULES if stop is None else [stop]:  # a bad combination, before the DAG
+            make_rule(name, rules)
+    except StoppingError as err:
+        raise SystemExit(f"config: stopping: {err}") from None
     if trials == 0:
         raise SystemExit(
             "config: no trial left (every strategy has seeds: 0 or no surface is listed): "
@@ -300,13 +308,18 @@ def all_traces():
 
 def trial_settings_json(strategy, surface):
     """The JSON settings of one strategy's trials on one surface: the global trial
-    settings, the strategy's own fit, and the surface's budget if `surface_budgets` sets
-    one (only then, so that a config without budgets passes the settings it always did)."""
+    settings, the strategy's own fit, the surface's budget if `surface_budgets` sets one,
+    and the stopping rule with the rules' parameters if `stopping.stop` names one (each
+    only then, so that a config without them passes the settings it always did and its
+    trials are not rerun)."""
     settings = {key: value for key, value in config["trial"].items()}
     fit = {**config["trial"]["fit"], **config["strategies"].get(strategy, {}).get("fit", {})}
     settings["fit"] = {key: value for key, value in fit.items() if key != "mode"}
     if surface in config.get("surface_budgets", {}):
         settings["budget_samples"] = config["surface_budgets"][surface]
+    stopping = config["stopping"]
+    if stopping["stop"] is not None:
+        settings |= {"stop": stopping["stop"], "stopping": stopping["rules"]}
     return json.dumps(settings, sort_keys=True)
 
 
@@ -322,6 +335,11 @@ def trial_settings(strategy):
 def grid_trial_settings(wildcards):
     """The settings of a validation-grid trial, whose strategy is a wildcard."""
     return trial_settings_json(wildcards.strategy, wildcards.surface)
+
+
+def stopping_settings():
+    """The config's `stopping` section as JSON, for `gpal stopping`."""
+    return json.dumps(config["stopping"], sort_keys=True)
 
 
 def expected_settings():
