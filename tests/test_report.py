@@ -11,6 +11,7 @@ import pandas as pd
 import pytest
 from workflow_runs import snakemake
 
+from gpal.cli import EXIT_USAGE
 from gpal.report import (
     CLAIMS,
     NOT,
@@ -133,3 +134,22 @@ def test_report_target_reruns_from_the_database_alone(report_run, tmp_path):
     )
     assert out.read_text() == (report_run / "results" / "reproduction.md").read_text()
     assert "Nothing to be done" in snakemake(report_run, "-n", "reproduction").stdout
+
+
+def test_report_on_a_database_without_the_build_table_names_the_rebuild(report_run, tmp_path):
+    old = tmp_path / "old.duckdb"
+    old.write_bytes((report_run / "results" / "gpal.duckdb").read_bytes())
+    with duckdb.connect(str(old)) as con:
+        con.execute("DROP TABLE build")
+    out = tmp_path / "old.md"
+    outputs = ["--out", str(out), "--csv", str(tmp_path / "c"), "--headline", str(tmp_path / "h")]
+    result = subprocess.run(
+        [sys.executable, "-m", "gpal.cli", "report", "--database", str(old), *outputs],
+        cwd=report_run,
+        capture_output=True,
+        text=True,
+    )
+    assert result.returncode == EXIT_USAGE
+    assert len(result.stderr.strip().splitlines()) == 1
+    assert "no build table" in result.stderr and "gpal build-db" in result.stderr
+    assert not out.exists()

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
 import time
 from collections.abc import Sequence
@@ -69,6 +68,7 @@ def _catalog_from_json(text: str | None):  # -> dict[str, SurfaceSpec]
 
 
 def _load_surface(args: argparse.Namespace):  # -> Surface
+    from gpal.raw import mirror_dir
     from gpal.storage import read_surface
     from gpal.surfaces import build_surface, find_raw_files
 
@@ -96,12 +96,12 @@ def _load_surface(args: argparse.Namespace):  # -> Surface
         spec = replace(spec, noise_variance=noise_variance)  # SurfaceSpec validates it
     raw_files = None
     if spec.is_raster:
-        raw_dir = args.raw_dir or os.environ.get("GPAL_RAW_MIRROR")
+        raw_dir = mirror_dir(args.raw_dir)
         explicit = args.raster and (args.dem or not spec.dem_file)
         if not raw_dir and not explicit:
             _fail(f"surface {args.surface} is built from rasters: pass --raw-dir DIR")
         raw_files = find_raw_files(
-            Path(raw_dir) if raw_dir else None,
+            raw_dir,
             spec,
             dem=Path(args.dem) if args.dem else None,
             raster=Path(args.raster) if args.raster else None,
@@ -201,13 +201,10 @@ def cmd_grid_surface(args: argparse.Namespace) -> None:
 
 
 def cmd_obtain_raw(args: argparse.Namespace) -> None:
-    from gpal.raw import obtain
+    from gpal.raw import mirror_dir, obtain
 
     _check_writable(Path(args.out))
-    mirror = args.mirror or os.environ.get("GPAL_RAW_MIRROR") or None
-    origin = obtain(
-        args.name, args.sha256, Path(args.out), Path(mirror) if mirror else None, args.url
-    )
+    origin = obtain(args.name, args.sha256, Path(args.out), mirror_dir(args.mirror), args.url)
     print(f"{args.name}: sha256 ok, from {origin}", file=sys.stderr)
 
 

@@ -8,6 +8,7 @@ destination only after its SHA-256 matches, so a bad download leaves nothing beh
 from __future__ import annotations
 
 import hashlib
+import os
 import shutil
 import urllib.error
 import urllib.request
@@ -20,6 +21,18 @@ CHUNK = 1 << 20
 
 class RawInputError(ValueError):
     """A raw input cannot be obtained or fails its checksum; the message says how to fix it."""
+
+
+#: The environment variable naming a local raw-data mirror (the config's ``raw_mirror``
+#: for commands run outside the workflow).
+MIRROR_ENV = "GPAL_RAW_MIRROR"
+
+
+def mirror_dir(explicit: str | Path | None) -> Path | None:
+    """The raw-data folder a command reads: ``explicit`` if given, else $GPAL_RAW_MIRROR,
+    else None (the upstream URLs)."""
+    chosen = explicit or os.environ.get(MIRROR_ENV)
+    return Path(chosen) if chosen else None
 
 
 def sha256_of(path: Path) -> str:

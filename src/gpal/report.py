@@ -30,7 +30,7 @@ import duckdb
 import numpy as np
 import pandas as pd
 
-from gpal.database import connect_read_only
+from gpal.database import DatabaseError, connect_read_only
 from gpal.files import atomic_path, write_text
 
 REPRODUCED, PARTLY, NOT, NOT_RUN = "reproduced", "partly", "not", "not run"
@@ -631,6 +631,12 @@ def run_facts(con: duckdb.DuckDBPyConnection) -> dict[str, object]:
     the date the database was built (so a report rebuilt from it is the same)."""
 
     trials = con.execute("SELECT fit_mode, git_commit, gpal_version FROM trials").df()
+    tables = {row[0] for row in con.execute("SELECT table_name FROM duckdb_tables()").fetchall()}
+    if "build" not in tables:
+        raise DatabaseError(
+            "the database has no build table (it predates gpal's current schema): "
+            "rebuild it with `gpal build-db` (or `snakemake -j2`)"
+        )
     (built,) = con.execute("SELECT max(built_utc) FROM build").fetchone()  # type: ignore[misc]
     commits = sorted({str(c) for c in trials.git_commit.dropna()})
     return {

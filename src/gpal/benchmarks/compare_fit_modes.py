@@ -17,7 +17,6 @@ them as information (:mod:`old_rule`). Usage::
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -40,6 +39,7 @@ from gpal.benchmarks.fit_traces import (
 from gpal.benchmarks.old_rule import self_check
 from gpal.files import atomic_path, write_text
 from gpal.metrics import MIN_SETTLED
+from gpal.raw import mirror_dir
 
 PROG = "compare_fit_modes"
 
@@ -108,8 +108,8 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--raw-dir",
         type=Path,
-        default=os.environ.get("GPAL_RAW_MIRROR"),
-        help="raw LAMP/DEM folder, for lunar surfaces given by no surface file",
+        help="raw LAMP/DEM folder (default $GPAL_RAW_MIRROR), for lunar surfaces given by no "
+        "surface file",
     )
     parser.add_argument("--min-settled", type=int, default=MIN_SETTLED)
     parser.add_argument("--shadow", type=Path, nargs="*", help="shadow-fit tables (part 4)")
@@ -133,7 +133,7 @@ def main(argv: Sequence[str] | None = None) -> None:
     if missing:
         parser.exit(2, f"{PROG}: error: input(s) missing: {', '.join(missing[:3])}\n")
     index = find_traces(args.traces_dir) if args.traces_dir else index_traces(args.traces)
-    facts = facts_from_files(args.surfaces, args.surfaces_dir, args.raw_dir)
+    facts = facts_from_files(args.surfaces, args.surfaces_dir, mirror_dir(args.raw_dir))
     claims = tuple(args.claims) if args.claims else None
     verdict = run(index, args.out_dir, facts, args.min_settled, args.shadow, claims)
     print(verdict.line(), file=sys.stderr)

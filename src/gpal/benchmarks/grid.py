@@ -24,6 +24,7 @@ import duckdb
 import yaml
 
 from gpal.files import write_text
+from gpal.raw import MIRROR_ENV
 
 
 class GridBenchError(RuntimeError):
@@ -40,8 +41,8 @@ def _git(repo: Path, *args: str) -> str:
 def mirror_for(repo: Path) -> str | None:
     """The raw-data mirror as an absolute path: GPAL_RAW_MIRROR, else the config's
     ``raw_mirror`` resolved against the repository (a clone elsewhere cannot resolve it)."""
-    if os.environ.get("GPAL_RAW_MIRROR"):
-        return str(Path(os.environ["GPAL_RAW_MIRROR"]).resolve())
+    if os.environ.get(MIRROR_ENV):
+        return str(Path(os.environ[MIRROR_ENV]).resolve())
     config = yaml.safe_load((repo / "workflow" / "config.yaml").read_text())
     mirror = config.get("raw_mirror") or ""
     return str((repo / mirror).resolve()) if mirror else None
