@@ -19,7 +19,14 @@ import pyarrow.parquet as pq
 import pytest
 import torch
 
-from gpal.benchmarks import compare_fit_modes, fit_rule, fit_traces, old_rule, speed
+from gpal.benchmarks import (
+    compare_fit_modes,
+    fit_rule,
+    fit_traces,
+    old_rule,
+    speed_analysis,
+    speed_report,
+)
 from gpal.gp import (
     DTYPE,
     FitSettings,
@@ -292,7 +299,7 @@ def test_first_divergence_is_the_first_sample_where_paths_differ() -> None:
 
 def test_speed_step_table_sums_to_the_trial_time(traces: dict[str, pd.DataFrame]) -> None:
     trace = traces["fast"]
-    table = speed.step_table(trace, block=5)
+    table = speed_analysis.step_table(trace, block=5)
     assert table["block_seconds"].sum() == pytest.approx(trace["step_seconds"].sum())
     assert table["refits"].sum() == int(trace["refit"].fillna(False).sum())
     assert set(TIMING_COLUMNS) <= set(trace.columns)
@@ -300,11 +307,11 @@ def test_speed_step_table_sums_to_the_trial_time(traces: dict[str, pd.DataFrame]
 
 def test_speed_equivalence_check_detects_a_different_path(traces: dict[str, pd.DataFrame]) -> None:
     paper = traces["paper"]
-    same = speed.equivalence(paper, paper.copy())
+    same = speed_analysis.equivalence(paper, paper.copy())
     assert same == {"same_path": True, "parts_at_sample": None, "max_abs_rmse_difference": 0.0}
     moved = paper.copy()
     moved.loc[moved.index[3], "cell"] = -1
-    assert speed.equivalence(paper, moved)["parts_at_sample"] == 4.0
+    assert speed_analysis.equivalence(paper, moved)["parts_at_sample"] == 4.0
 
 
 def test_import_seconds_sums_self_time_per_top_level_package() -> None:
@@ -317,20 +324,22 @@ def test_import_seconds_sums_self_time_per_top_level_package() -> None:
             "gpal: a line that is not an import",
         ]
     )
-    assert speed.import_seconds(log) == pytest.approx({"torch": 0.0012, "json": 0.00005})
+    assert speed_analysis.import_seconds(log) == pytest.approx({"torch": 0.0012, "json": 0.00005})
     real = subprocess.run(
         [sys.executable, "-X", "importtime", "-c", "import json"],
         capture_output=True,
         text=True,
         check=True,
     )
-    assert speed.import_seconds(real.stderr)["json"] > 0
+    assert speed_analysis.import_seconds(real.stderr)["json"] > 0
 
 
 def test_startup_section_splits_the_fast_process_time() -> None:
-    fast = speed.TrialRun("parabola", "gpal", "3", 0, "fast", 10, 2, 3.0, 1.0, 0.9, 0.8, 300.0)
+    fast = speed_analysis.TrialRun(
+        "parabola", "gpal", "3", 0, "fast", 10, 2, 3.0, 1.0, 0.9, 0.8, 300.0
+    )
     imports = {f"pkg{i}": 0.1 for i in range(8)}
-    lines = speed.startup_lines({"runs": [asdict(fast)], "imports": imports})
+    lines = speed_report.startup_lines({"runs": [asdict(fast)], "imports": imports})
     text = "\n".join(lines)
     assert "trial loop 1.00 s + 2.00 s outside the loop" in text
     assert "0.80 s in all; the remaining 1.20 s" in text
@@ -340,10 +349,10 @@ def test_startup_section_splits_the_fast_process_time() -> None:
 def test_grid_section_reports_the_measured_time_and_its_notes(tmp_path: Path) -> None:
     record = tmp_path / "grid_seconds.txt"
     record.write_text('{"seconds": 612.34, "fit_mode": "fast", "commit": "abc123"}')
-    text = "\n".join(speed.grid_lines(speed.read_grid_seconds(record)))
+    text = "\n".join(speed_report.grid_lines(speed_analysis.read_grid_seconds(record)))
     assert f"612.3 s (fit_mode fast, commit abc123) (from `{record}`)" in text
     record.write_text("653.8\n")  # a bare number, as `/usr/bin/time -f %e` writes it
     assert f"653.8 s (from `{record}`)" in "\n".join(
-        speed.grid_lines(speed.read_grid_seconds(record))
+        speed_report.grid_lines(speed_analysis.read_grid_seconds(record))
     )
-    assert "Not measured" in "\n".join(speed.grid_lines(None))
+    assert "Not measured" in "\n".join(speed_report.grid_lines(None))

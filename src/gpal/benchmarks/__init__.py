@@ -1,8 +1,9 @@
-"""Benchmarks of the fit modes and the pipeline: speed (``speed``), whether fast may stand
-in for paper (``compare_fit_modes``, the rule in ``fit_rule``), and the full grid's wall
-time (``grid``, run as ``gpal bench grid``).
+"""Benchmarks of the fit modes and the pipeline, each a ``gpal bench`` subcommand: speed
+(``gpal bench speed``: :mod:`speed_run` runs the trials, :mod:`speed_analysis` makes the
+numbers, :mod:`speed_report` the Markdown), whether fast may stand in for paper
+(``gpal bench compare-fit-modes``, the rule in :mod:`fit_rule`), and the full grid's wall
+time (``gpal bench grid``).
 
-``python -m gpal.benchmarks.speed`` and ``python -m gpal.benchmarks.compare_fit_modes``
-write Markdown + machine-readable files into ``results/benchmarks``. They measure; they
-never invent a number they did not measure.
+They write Markdown + machine-readable files into ``results/benchmarks``. They measure;
+they never invent a number they did not measure.
 """

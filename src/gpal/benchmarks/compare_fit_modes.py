@@ -7,17 +7,15 @@ run in each mode (``--claims``); part 4 reads the Townsend shadow-fit tables
 (``--shadow``, :mod:`shadow`). The withdrawn IQR rule's self-check is reported beside
 them as information (:mod:`old_rule`). Usage::
 
-    python -m gpal.benchmarks.compare_fit_modes --traces-dir results/validation \\
+    gpal bench compare-fit-modes --traces-dir results/validation \\
         --out-dir results/benchmarks [--surfaces-dir data/surfaces | --raw-dir DIR]
-    python -m gpal.benchmarks.compare_fit_modes --traces FILE... --surfaces FILE... \\
+    gpal bench compare-fit-modes --traces FILE... --surfaces FILE... \\
         --shadow FILE... --claims PAPER_CSV FAST_CSV --min-settled 10 --out-dir DIR
                                                                     (the Snakemake rule)
 """
 
 from __future__ import annotations
 
-import argparse
-import sys
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -28,9 +26,6 @@ from gpal.benchmarks.fit_report import cells_table, headline_lines, information_
 from gpal.benchmarks.fit_rule import Verdict
 from gpal.benchmarks.fit_traces import (
     FactsLookup,
-    facts_from_files,
-    find_traces,
-    index_traces,
     metrics_of,
     paired,
     path_agreement,
@@ -39,9 +34,6 @@ from gpal.benchmarks.fit_traces import (
 from gpal.benchmarks.old_rule import self_check
 from gpal.files import atomic_path, write_text
 from gpal.metrics import MIN_SETTLED
-from gpal.raw import mirror_dir
-
-PROG = "compare_fit_modes"
 
 
 def write_csv(frame: pd.DataFrame, path: Path) -> None:
@@ -95,49 +87,3 @@ def run(
     headline = headline_lines(verdict, seed_text, tests, chance, claims, points)
     write_text(out_dir / "fast_vs_paper_headline.txt", "\n".join(headline) + "\n")
     return verdict
-
-
-def _parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog=PROG, description=__doc__.splitlines()[0])
-    source = parser.add_mutually_exclusive_group(required=True)
-    source.add_argument("--traces-dir", type=Path, help="folder holding fit={mode}/... traces")
-    source.add_argument("--traces", type=Path, nargs="+", help="the trace files themselves")
-    parser.add_argument("--out-dir", required=True, type=Path)
-    parser.add_argument("--surfaces", type=Path, nargs="*", default=[], help="surface files")
-    parser.add_argument("--surfaces-dir", type=Path, help="folder of {surface}.parquet files")
-    parser.add_argument(
-        "--raw-dir",
-        type=Path,
-        help="raw LAMP/DEM folder (default $GPAL_RAW_MIRROR), for lunar surfaces given by no "
-        "surface file",
-    )
-    parser.add_argument("--min-settled", type=int, default=MIN_SETTLED)
-    parser.add_argument("--shadow", type=Path, nargs="*", help="shadow-fit tables (part 4)")
-    parser.add_argument(
-        "--claims",
-        type=Path,
-        nargs=2,
-        metavar=("PAPER_CSV", "FAST_CSV"),
-        help="reproduction tables of the grid in paper and in fast mode (part 3)",
-    )
-    return parser
-
-
-def main(argv: Sequence[str] | None = None) -> None:
-    parser = _parser()
-    args = parser.parse_args(argv)
-    if args.traces_dir is not None and not args.traces_dir.is_dir():
-        parser.exit(2, f"{PROG}: error: --traces-dir {args.traces_dir} is not a folder\n")
-    given = [*(args.traces or []), *(args.shadow or []), *(args.claims or [])]
-    missing = [str(p) for p in given if not p.exists()]
-    if missing:
-        parser.exit(2, f"{PROG}: error: input(s) missing: {', '.join(missing[:3])}\n")
-    index = find_traces(args.traces_dir) if args.traces_dir else index_traces(args.traces)
-    facts = facts_from_files(args.surfaces, args.surfaces_dir, mirror_dir(args.raw_dir))
-    claims = tuple(args.claims) if args.claims else None
-    verdict = run(index, args.out_dir, facts, args.min_settled, args.shadow, claims)
-    print(verdict.line(), file=sys.stderr)
-
-
-if __name__ == "__main__":
-    main()

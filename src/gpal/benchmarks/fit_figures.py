@@ -1,4 +1,6 @@
-"""The figures of the fast-vs-paper benchmark: the cells of the rule and the shadow fits."""
+"""The figures of the fit-mode benchmarks: the cells of the fast-vs-paper rule and the
+shadow fits (``gpal bench compare-fit-modes``), and the time per step of a fast trial
+(``gpal bench speed``)."""
 
 from __future__ import annotations
 
@@ -69,3 +71,26 @@ def plot_shadow(points: pd.DataFrame, out: Path) -> None:
     if not points.empty:
         ax.legend(fontsize=7, loc="center left", bbox_to_anchor=(1.01, 0.5))
     save_figure(fig, out)
+
+
+def plot_step_times(trace: pd.DataFrame, path: Path) -> None:
+    """Step time against samples (refits marked) and the cumulative trial time."""
+    frame = trace.sort_values("step")
+    samples = frame["step"].to_numpy() + 1
+    seconds = frame["step_seconds"].to_numpy()
+    refit = frame["refit"].fillna(False).astype(bool).to_numpy()
+    fig, ax = plt.subplots(figsize=(7.5, 4.2))
+    ax.semilogy(samples[~refit], seconds[~refit] * 1e3, ".", ms=2, label="exact append")
+    ax.semilogy(samples[refit], seconds[refit] * 1e3, "o", ms=4, color="C3", label="refit")
+    ax.set_xlabel("samples")
+    ax.set_ylabel("step time (ms)")
+    twin = ax.twinx()
+    twin.plot(samples, np.cumsum(seconds), color="k", lw=1, label="cumulative (s)")
+    twin.set_ylabel("cumulative trial time (s)")
+    lines = ax.get_legend_handles_labels()
+    more = twin.get_legend_handles_labels()
+    ax.legend(lines[0] + more[0], lines[1] + more[1], loc="upper left", fontsize=8)
+    ax.set_title(f"{frame['surface'].iloc[0]} gpal h={frame['horizon'].iloc[0]}: fast mode")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)

@@ -1,4 +1,11 @@
-"""`gpal bench`: the benchmarks."""
+"""`gpal bench`: the benchmarks, one subcommand each.
+
+``gpal bench grid`` times a fresh clone's full pipeline (:mod:`gpal.benchmarks.grid`),
+``gpal bench speed`` the fit modes on single trials (:mod:`gpal.benchmarks.speed_run`),
+and ``gpal bench compare-fit-modes`` judges whether fast may stand in for paper
+(:mod:`gpal.benchmarks.compare_fit_modes`). They measure; they never invent a number
+they did not measure.
+"""
 
 from __future__ import annotations
 
@@ -6,7 +13,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from gpal.cli.common import Subcommands, check_writable, fail
+from gpal.cli.common import Parser, Subcommands, check_writable, fail
 
 
 def cmd_bench_grid(args: argparse.Namespace) -> None:
@@ -31,26 +38,123 @@ def cmd_bench_grid(args: argparse.Namespace) -> None:
         replace_block(Path(args.update_readme), args.block, readme_lines(record))
 
 
-def add_bench(sub: Subcommands) -> None:
-    """`gpal bench`."""
-    bench = sub.add_parser(
-        "bench",
-        help="benchmarks: `gpal bench grid [-- SNAKEMAKE ARGS]` times the full pipeline",
+def cmd_bench_speed(args: argparse.Namespace) -> None:
+    """Time paper and fast trials as Snakemake jobs run them; write speed.md and .json."""
+    from gpal.benchmarks.speed_run import run
+
+    check_writable(args.out_dir / "speed.md")
+    if args.grid_seconds is not None and not args.grid_seconds.is_file():
+        fail(
+            f"--grid-seconds {args.grid_seconds} does not exist: pass the record "
+            "`gpal bench grid` wrote, or leave the option out"
+        )
+    report = run(args.out_dir, args.grid_seconds, args.seed)
+    for name, t in report["targets"].items():  # type: ignore[union-attr]
+        print(f"{name}: {t['value']:.3g} (target {t['target']}, met: {t['met']})", file=sys.stderr)
+
+
+def cmd_bench_compare_fit_modes(args: argparse.Namespace) -> None:
+    """Judge paired paper/fast traces by the four-part rule of docs/fit_modes.md."""
+    from gpal.benchmarks.compare_fit_modes import run
+    from gpal.benchmarks.fit_traces import facts_from_files, find_traces, index_traces
+    from gpal.raw import mirror_dir
+
+    if args.traces_dir is not None and not args.traces_dir.is_dir():
+        fail(f"--traces-dir {args.traces_dir} is not a folder: pass the folder of fit=MODE/ traces")
+    given = [*(args.traces or []), *(args.shadow or []), *(args.claims or [])]
+    missing = [str(p) for p in given if not p.exists()]
+    if missing:
+        fail(f"input(s) missing: {', '.join(missing[:3])}: build them first or fix the paths")
+    check_writable(args.out_dir / "fast_vs_paper.md")
+    index = find_traces(args.traces_dir) if args.traces_dir else index_traces(args.traces)
+    facts = facts_from_files(args.surfaces, args.surfaces_dir, mirror_dir(args.raw_dir))
+    claims = tuple(args.claims) if args.claims else None
+    verdict = run(index, args.out_dir, facts, args.min_settled, args.shadow, claims)
+    print(verdict.line(), file=sys.stderr)
+
+
+def _add_grid(bench: Subcommands) -> None:
+    grid = bench.add_parser(
+        "grid",
+        help="time a fresh clone's full pipeline: `gpal bench grid [-- SNAKEMAKE ARGS]`",
         epilog="Arguments after -- go to snakemake, e.g. -- --configfile fast.yaml",
     )
-    bench.add_argument("kind", choices=("grid",))
-    bench.add_argument("--repo", default=".", help="repository whose HEAD is cloned")
-    bench.add_argument("--jobs", type=int, default=2, help="snakemake -j (default 2)")
-    bench.add_argument("--out", default="results/benchmarks/grid_seconds.txt")
-    bench.add_argument("--update-readme", metavar="README", help="rewrite its speed block")
-    bench.add_argument(
+    grid.add_argument("--repo", default=".", help="repository whose HEAD is cloned")
+    grid.add_argument("--jobs", type=int, default=2, help="snakemake -j (default 2)")
+    grid.add_argument("--out", default="results/benchmarks/grid_seconds.txt")
+    grid.add_argument("--update-readme", metavar="README", help="rewrite its speed block")
+    grid.add_argument(
         "--block", default="speed", help="with --update-readme: the block to rewrite (speed)"
     )
-    bench.add_argument(
+    grid.add_argument(
         "--results-dir",
         default="results",
         help="the run's results folder (its config's results_dir; default results)",
     )
-    bench.add_argument("--keep", help="copy the clone's results folder here")
-    bench.set_defaults(passed_on=[])  # gpal bench grid [options] -- SNAKEMAKE ARGS
-    bench.set_defaults(func=cmd_bench_grid)
+    grid.add_argument("--keep", help="copy the clone's results folder here")
+    grid.set_defaults(passed_on=[])  # gpal bench grid [options] -- SNAKEMAKE ARGS
+    grid.set_defaults(func=cmd_bench_grid)
+
+
+def _add_speed(bench: Subcommands) -> None:
+    speed = bench.add_parser(
+        "speed",
+        help="paper vs fast on single trials: time per step, imports, peak memory",
+    )
+    speed.add_argument(
+        "--out-dir",
+        type=Path,
+        default=Path("results/benchmarks"),
+        help="folder for speed.md, speed.json, PNG",
+    )
+    speed.add_argument(
+        "--grid-seconds", type=Path, help="file with the pipeline's measured full-grid time"
+    )
+    speed.add_argument("--seed", type=int, default=0)
+    speed.set_defaults(func=cmd_bench_speed)
+
+
+def _add_compare_fit_modes(bench: Subcommands) -> None:
+    from gpal.metrics import MIN_SETTLED
+
+    compare = bench.add_parser(
+        "compare-fit-modes",
+        help="may fit: fast stand in for fit: paper? (the rule of docs/fit_modes.md)",
+        epilog="e.g. gpal bench compare-fit-modes --traces-dir results/validation "
+        "--out-dir results/benchmarks --surfaces-dir data/surfaces",
+    )
+    source = compare.add_mutually_exclusive_group(required=True)
+    source.add_argument("--traces-dir", type=Path, help="folder holding fit={mode}/... traces")
+    source.add_argument("--traces", type=Path, nargs="+", help="the trace files themselves")
+    compare.add_argument("--out-dir", required=True, type=Path)
+    compare.add_argument("--surfaces", type=Path, nargs="*", default=[], help="surface files")
+    compare.add_argument("--surfaces-dir", type=Path, help="folder of {surface}.parquet files")
+    compare.add_argument(
+        "--raw-dir",
+        type=Path,
+        help="raw LAMP/DEM folder (default $GPAL_RAW_MIRROR), for lunar surfaces given by no "
+        "surface file",
+    )
+    compare.add_argument("--min-settled", type=int, default=MIN_SETTLED)
+    compare.add_argument("--shadow", type=Path, nargs="*", help="shadow-fit tables (part 4)")
+    compare.add_argument(
+        "--claims",
+        type=Path,
+        nargs=2,
+        metavar=("PAPER_CSV", "FAST_CSV"),
+        help="reproduction tables of the grid in paper and in fast mode (part 3)",
+    )
+    compare.set_defaults(func=cmd_bench_compare_fit_modes)
+
+
+def add_bench(sub: Subcommands) -> None:
+    """`gpal bench grid | speed | compare-fit-modes`."""
+    bench = sub.add_parser(
+        "bench",
+        help="benchmarks: `gpal bench grid [-- SNAKEMAKE ARGS]` times the full pipeline, "
+        "`speed` the fit modes, `compare-fit-modes` judges fast against paper",
+    )
+    kinds = bench.add_subparsers(dest="kind", required=True, parser_class=Parser)
+    _add_grid(kinds)
+    _add_speed(kinds)
+    _add_compare_fit_modes(kinds)
