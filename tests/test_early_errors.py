@@ -134,3 +134,15 @@ def test_traces_carry_their_schema_version_and_older_ones_stay_readable(
     out = tmp_path / "old.duckdb"
     build_database([old], [tmp_path / "surfaces" / "tiny.parquet"], out)
     assert out.exists()
+
+
+def test_config_error_is_one_config_line_that_exits_with_status_1() -> None:
+    from gpal.settings import config_error
+
+    error = config_error("trial.n0 = 300 is not below the budget: lower n0\n  (details)")
+    assert isinstance(error, SystemExit)
+    assert error.code == "config: trial.n0 = 300 is not below the budget: lower n0"
+    assert config_error(ValueError("stopping: bad window")).code == "config: stopping: bad window"
+    with pytest.raises(SystemExit) as raised:
+        raise config_error("no trial left")
+    assert str(raised.value) == "config: no trial left"

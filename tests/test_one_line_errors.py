@@ -104,3 +104,56 @@ def test_a_bad_plugin_file_is_one_line_naming_it(case: str, tmp_path: Path) -> N
     line = _one_line(result)
     assert f"plugin file {plugin}" in line and needle in line, line
     assert not out.exists()
+
+
+def _bench_cases(tmp_path: Path) -> dict[str, tuple[list[str], str]]:
+    """Bad inputs of the `gpal bench` subcommands, with what the message must name."""
+    bad_record = tmp_path / "grid_seconds.txt"
+    bad_record.write_text("about ten minutes\n")
+    out = ["--out-dir", str(tmp_path / "out")]
+    return {
+        "missing grid record": (
+            ["bench", "speed", "--grid-seconds", str(tmp_path / "none.txt"), *out],
+            "none.txt does not exist",
+        ),
+        "traces folder missing": (
+            ["bench", "compare-fit-modes", "--traces-dir", str(tmp_path / "none"), *out],
+            "is not a folder",
+        ),
+        "trace file missing": (
+            ["bench", "compare-fit-modes", "--traces", str(tmp_path / "t.parquet"), *out],
+            "input(s) missing",
+        ),
+        "no trace source": (["bench", "compare-fit-modes", *out], "--traces-dir"),
+        "unknown benchmark": (["bench", "warp"], "invalid choice"),
+    }
+
+
+@pytest.mark.parametrize(
+    "case",
+    ["missing grid record", "traces folder missing", "trace file missing"],
+)
+def test_a_bad_benchmark_input_is_one_line(case: str, tmp_path: Path) -> None:
+    args, named = _bench_cases(tmp_path)[case]
+    assert named in _one_line(run_gpal(*args, cwd=tmp_path))
+    assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize("case", ["no trace source", "unknown benchmark"])
+def test_a_bad_benchmark_argument_is_one_line(case: str, tmp_path: Path) -> None:
+    args, named = _bench_cases(tmp_path)[case]
+    result = run_gpal(*args, cwd=tmp_path)
+    assert result.returncode == 2 and len(result.stderr.strip().splitlines()) == 1
+    assert named in result.stderr and "(see --help)" in result.stderr
+
+
+def test_a_grid_record_without_seconds_is_refused_with_the_fix(tmp_path: Path) -> None:
+    from gpal.benchmarks.speed_analysis import SpeedBenchError, read_grid_seconds
+
+    record = tmp_path / "grid_seconds.txt"
+    record.write_text("about ten minutes\n")
+    with pytest.raises(SpeedBenchError, match="neither JSON nor a number"):
+        read_grid_seconds(record)
+    record.write_text('{"fit_mode": "fast"}')
+    with pytest.raises(SpeedBenchError, match="no numeric 'seconds'"):
+        read_grid_seconds(record)

@@ -53,6 +53,14 @@ results_dir: results
 # (the follow-up study's findings, workflow/config_followup.yaml).
 report_sections: [reproduction]
 
+# Outputs outside `all` that `snakemake --report ... report_contents` builds and shows:
+# benchmarks (fast_vs_paper, speed) and/or animations.
+report_extras: []
+
+# The full-grid wall time `gpal bench grid` recorded, which `snakemake speed` prints in
+# its section (b), e.g. results/benchmarks/grid_seconds.txt ("": not measured).
+grid_seconds: ""
+
 # Surfaces to run (names from the surface catalog).
 surfaces: [parabola, parabola_noisy, townsend, townsend_noisy, lunar_3km, lunar_6km]
 

@@ -16,6 +16,14 @@ properties:
     uniqueItems: true
     items: {enum: [reproduction, followup]}
     description: the report sections rule all builds
+  grid_seconds:
+    type: string
+    description: "the `gpal bench grid` record the speed target prints in its section (b); empty: not measured"
+  report_extras:
+    type: array
+    uniqueItems: true
+    items: {enum: [benchmarks, animations]}
+    description: outputs not in all that report_contents builds and shows
   raw_mirror:
     type: string
     description: folder searched recursively for raw files; empty = use upstream URLs

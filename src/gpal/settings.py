@@ -38,6 +38,14 @@ def config_schema(surface_names: Iterable[str] = ()) -> dict:
     return schema
 
 
+def config_error(message: object) -> SystemExit:
+    """The exception the workflow raises for a config it cannot run: ``config: MESSAGE``,
+    the message's first line only. Snakemake prints a SystemExit's text as it is (no
+    traceback), releases its lock and exits with status 1."""
+    lines = str(message).splitlines()
+    return SystemExit(f"config: {lines[0] if lines else 'invalid'}")
+
+
 def error_line(error: jsonschema.ValidationError, prefix: str = "config") -> str:
     """One line naming the offending key (or value) and the fix, for a jsonschema error."""
     where = ".".join(str(part) for part in error.absolute_path)

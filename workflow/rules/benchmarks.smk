@@ -124,7 +124,7 @@ rule compare_fit_modes:
         mem_mb=2000,
         runtime=30,
     shell:
-        "python -m gpal.benchmarks.compare_fit_modes --traces {input.traces} --surfaces {input.surfaces}"
+        "gpal bench compare-fit-modes --traces {input.traces} --surfaces {input.surfaces}"
         " --shadow {input.shadow} --claims {input.claims}"
         " --min-settled {params.min_settled} --out-dir {params.out_dir} 2> {log}"
 
@@ -136,6 +136,8 @@ rule fast_vs_paper:
 
 
 rule benchmark_speed:
+    input:
+        grid=grid_seconds_record(),
     output:
         table=report(
             in_results("benchmarks/speed.md"), category="Benchmarks", caption="../report/speed.rst"
@@ -153,7 +155,7 @@ rule benchmark_speed:
         mem_mb=2000,
         runtime=60,
     shell:
-        "python -m gpal.benchmarks.speed --out-dir {params.out_dir} {params.grid} 2> {log}"
+        "gpal bench speed --out-dir {params.out_dir} {params.grid} 2> {log}"
 
 
 rule speed:

@@ -5,6 +5,8 @@ import os
 import shlex
 from pathlib import Path
 
+from gpal.settings import config_error
+
 
 def load_config_catalog():
     """The surface catalog (shipped with gpal) with the config's `catalog` merged over it;
@@ -14,7 +16,7 @@ def load_config_catalog():
     try:
         return load_catalog(config.get("catalog"))
     except CatalogError as err:
-        raise SystemExit(f"config: {err}") from None
+        raise config_error(err) from None
 
 
 def validate_config(config, surface_names):
@@ -38,8 +40,8 @@ def check_declared_horizons(where, strategy, horizons):
 
     for horizon in horizons:
         if horizon not in REGISTRY[strategy].horizons:
-            raise SystemExit(
-                f"config: {where}: {horizon!r} is not a horizon of {strategy}: use its "
+            raise config_error(
+                f"{where}: {horizon!r} is not a horizon of {strategy}: use its "
                 f"declared horizons {declared_horizons(strategy)}"
             )
 
@@ -75,8 +77,8 @@ def check_plan(config):
     for surface, samples in config.get("surface_budgets", {}).items():
         cells = nominal_cells(CATALOG[surface])
         if samples > cells:
-            raise SystemExit(
-                f"config: surface_budgets.{surface} = {samples} exceeds the {cells} cells of "
+            raise config_error(
+                f"surface_budgets.{surface} = {samples} exceeds the {cells} cells of "
                 f"{surface} (a cell is never sampled twice): lower it"
             )
     trials = 0
@@ -91,8 +93,8 @@ def check_plan(config):
         for surface in config["surfaces"]:
             budget = surface_budget(surface)
             if n0 >= budget:
-                raise SystemExit(
-                    f"config: trial.n0 = {n0} is not below the budget of {budget} samples on "
+                raise config_error(
+                    f"trial.n0 = {n0} is not below the budget of {budget} samples on "
                     f"{surface} ({budget_source(surface)}): lower n0 or raise the budget"
                 )
     if "validation" in config:
@@ -105,15 +107,15 @@ def check_plan(config):
         for name in RULES if stop is None else [stop]:  # a bad combination, before the DAG
             make_rule(name, rules)
     except StoppingError as err:
-        raise SystemExit(f"config: stopping: {err}") from None
+        raise config_error(f"stopping: {err}") from None
     if trials == 0:
-        raise SystemExit(
-            "config: no trial left (every strategy has seeds: 0 or no surface is listed): "
+        raise config_error(
+            "no trial left (every strategy has seeds: 0 or no surface is listed): "
             "give a strategy seeds >= 1"
         )
     if trials > MAX_TRIALS:
-        raise SystemExit(
-            f"config: {trials} trials in one run is more than {MAX_TRIALS}: fewer seeds, "
+        raise config_error(
+            f"{trials} trials in one run is more than {MAX_TRIALS}: fewer seeds, "
             "horizons or surfaces (or split the study into several configs)"
         )
 
@@ -166,8 +168,8 @@ def check_raster_sources():
     names is a raw or derived file of the config (else one line, then exit 1)."""
     for dem, entry in config["derived_dems"].items():
         if entry["source"] not in config["raw_files"]:
-            raise SystemExit(
-                f"config: derived_dems.{dem}.source {entry['source']!r} is not listed under "
+            raise config_error(
+                f"derived_dems.{dem}.source {entry['source']!r} is not listed under "
                 "raw_files: add it there with its sha256 (and url)"
             )
     wanted = set(config["surfaces"]) | set(config.get("validation", {}).get("surfaces", []))
@@ -175,8 +177,8 @@ def check_raster_sources():
         spec = CATALOG[surface]
         for key, name in (("raster", spec.raster_file), ("dem", spec.dem_file)):
             if spec.is_raster and name and raster_path(name) is None:
-                raise SystemExit(
-                    f"config: surface {surface!r} names {key} {name!r}, which is neither under "
+                raise config_error(
+                    f"surface {surface!r} names {key} {name!r}, which is neither under "
                     "raw_files nor under derived_dems: add it to one of them"
                 )
 
@@ -298,8 +300,8 @@ def all_traces():
     """Every trace the config asks for, strategy by strategy (each needs its trial rule)."""
     for strategy in active_strategies():
         if not rules.has(f"trial_{strategy}"):
-            raise SystemExit(
-                f"config: strategy {strategy!r} has no trial rule: add "
+            raise config_error(
+                f"strategy {strategy!r} has no trial rule: add "
                 f"workflow/rules/strategies/{strategy}.smk (README 'Adding a strategy') "
                 "or remove it from strategies"
             )
@@ -507,12 +509,16 @@ def fit_mode_of(wildcards):
     return wildcards.fit
 
 
-GRID_SECONDS = in_results("benchmarks/grid_seconds.txt")
+def grid_seconds_record():
+    """The `gpal bench grid` record the speed benchmark prints in its section (b): the file
+    config `grid_seconds` names, a declared input (none when empty: "not measured")."""
+    path = config.get("grid_seconds", "")
+    return [path] if path else []
 
 
-def grid_seconds_arg(wildcards):
-    """`--grid-seconds FILE` if the full-grid wall time was measured (README 'Speed')."""
-    return f"--grid-seconds {GRID_SECONDS}" if os.path.exists(GRID_SECONDS) else ""
+def grid_seconds_arg(wildcards, input):
+    """`--grid-seconds FILE` when the speed benchmark has the grid's record as input."""
+    return f"--grid-seconds {shlex.quote(input.grid[0])}" if input.grid else ""
 
 
 def animation_files():
@@ -530,11 +536,13 @@ BENCHMARK_REPORT_FILES = tuple(
 )
 
 
-def built_extras():
-    """Outputs not in `all` that the report shows when they were built: the benchmarks'
-    and the animations' (a report of missing files would fail)."""
-    animations = [path for path in animation_files() if os.path.exists(path)]
-    return [path for path in BENCHMARK_REPORT_FILES if os.path.exists(path)] + animations
+def report_extras():
+    """Outputs not in `all` that the report of `report_contents` shows: those of the groups
+    config `report_extras` lists (`benchmarks`, `animations`), declared as inputs, so a
+    missing one is built rather than silently left out."""
+    wanted = config.get("report_extras", [])
+    extras = list(BENCHMARK_REPORT_FILES) if "benchmarks" in wanted else []
+    return extras + (animation_files() if "animations" in wanted else [])
 
 
 RUN_FACTS = in_results("run_facts.json")

@@ -59,10 +59,10 @@ rule reproduction:
 
 rule report_contents:
     """Target of `snakemake --report results/report.html report_contents`: the run's
-    results plus the benchmarks and animations that exist."""
+    results plus the benchmarks and animations config `report_extras` lists."""
     default_target: False
     input:
         traces=all_traces(),
         figures=figure_files(),
         sections=section_pages(),
-        extras=built_extras(),
+        extras=report_extras(),
