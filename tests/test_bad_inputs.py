@@ -393,7 +393,7 @@ def _run(case: Case, args: list[str], root: Path) -> subprocess.CompletedProcess
     if case.tool == "snakemake":
         workdir, *extra = args
         return snakemake(Path(workdir), "-n", *extra, configfile=None, check=False, timeout=120)
-    env = {k: v for k, v in os.environ.items() if k not in ("GPAL_RAW_MIRROR", "GPAL_PLUGINS")}
+    env = {k: v for k, v in os.environ.items() if k != "GPAL_RAW_MIRROR"}
     return subprocess.run(
         [*_gpal_command(), *args], cwd=root, capture_output=True, text=True, env=env, timeout=120
     )

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import os
 import shutil
 import subprocess
 import sys
@@ -25,9 +24,8 @@ def _command() -> list[str]:
 
 
 def _gpal(*args: str, cwd: Path) -> subprocess.CompletedProcess[str]:
-    env = {k: v for k, v in os.environ.items() if k != "GPAL_PLUGINS"}
     return subprocess.run(
-        [*_command(), *args], cwd=cwd, capture_output=True, text=True, env=env, timeout=120
+        [*_command(), *args], cwd=cwd, capture_output=True, text=True, timeout=120
     )
 
 
@@ -118,6 +116,43 @@ def test_tiny_trial_runs_and_reports_progress(tmp_path: Path) -> None:
         config["n0"] == 3 and config["fit"]["iterations"] == 5 and config["fit"]["mode"] == "paper"
     )
     assert sorted(p.name for p in out.parent.iterdir()) == [out.name]
+
+
+PLUGIN = '''
+from gpal.strategies import JumpToTarget, Variance, register
+
+
+@register("cli_plugin_jump", horizons=("2",))
+class PluginJump(Variance, JumpToTarget):
+    """gpal_jump's rule under another name."""
+'''
+
+
+def test_a_plugin_strategy_runs_a_trial_whose_trace_passes_check_traces(tmp_path: Path) -> None:
+    """`--plugin FILE` registers the file's strategy for `gpal trial`, which runs it."""
+    grid = Grid(np.linspace(-1, 1, 5), np.linspace(-1, 1, 5))
+    surface_file = tmp_path / "tiny.parquet"
+    write_surface(Surface("tiny", grid, grid.coords[:, 0] ** 2, "none", 0.0), surface_file)
+    plugin = tmp_path / "my_strategy.py"
+    plugin.write_text(PLUGIN)
+    out = tmp_path / "trace.parquet"
+    settings = {"n0": 3, "budget_fraction": 0.4, "fit": {"iterations": 5}}
+    result = _gpal(
+        "trial", "--plugin", str(plugin), "--surface", "tiny", "--surface-file", str(surface_file),
+        "--strategy", "cli_plugin_jump", "--horizon", "2", "--seed", "0",
+        "--settings-json", json.dumps(settings), "--out", str(out),
+        cwd=tmp_path,
+    )  # fmt: skip
+    assert result.returncode == 0, result.stderr
+    assert read_metadata(out)["gpal.trial_config"]["strategy"] == "cli_plugin_jump"
+    checked = _gpal("check-traces", str(out), cwd=tmp_path)
+    assert checked.returncode == 0, checked.stderr
+    without = _gpal(
+        "trial", "--surface", "tiny", "--surface-file", str(surface_file),
+        "--strategy", "cli_plugin_jump", "--horizon", "2", "--seed", "0", "--out", str(out),
+        cwd=tmp_path,
+    )  # fmt: skip
+    assert without.returncode != 0 and "cli_plugin_jump" in without.stderr
 
 
 def test_a_stopping_rule_ends_a_trial_early_and_the_trace_says_why(tmp_path: Path) -> None:

@@ -10,7 +10,8 @@ x2 at i1 = 0, h, 2h, ..., alternating direction from (x1 min, x2 min)).
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -24,8 +25,10 @@ from gpal.storage import TIMING_COLUMNS, trace_problem, write_trace
 from gpal.strategies import (
     REGISTRY,
     StepView,
+    Strategy,
     StrategyError,
     get_info,
+    load_plugin,
     make_strategy,
     parse_horizon,
     register,
@@ -304,12 +307,13 @@ def test_nearest_unvisited_measures_true_distance() -> None:
     assert view.nearest_unvisited(toward=20) == 10
 
 
-def test_argmax_variance_ties_lowest_index() -> None:
-    view = _view(12, [12], variance=np.full(25, 0.5))
-    assert view.argmax_variance(np.array([20, 3, 7])) == 3
-    view = _view(12, [12], variance=_peak(20))
-    assert view.argmax_variance(np.array([3, 20, 7])) == 20
-    assert view.argmax_variance(np.array([], dtype=int)) is None
+def test_the_target_is_the_best_score_lowest_index_on_ties() -> None:
+    """A science policy's target: the unvisited cell of highest score in its horizon."""
+    policy = make_strategy("gpal_jump", _grid(5, 5), None)
+    assert policy.target(_view(12, [12], variance=np.full(25, 0.5))) == 0  # type: ignore[attr-defined]
+    assert policy.target(_view(12, [0, 1, 12], variance=np.full(25, 0.5))) == 2  # type: ignore[attr-defined]
+    assert policy.target(_view(12, [12], variance=_peak(20))) == 20  # type: ignore[attr-defined]
+    assert policy.target(_view(12, list(range(25)), variance=_peak(20))) is None  # type: ignore[attr-defined]
 
 
 # --- gpal and gpal_jump decisions on hand-made posteriors ----------------------------
@@ -429,6 +433,66 @@ def _data(trace: pd.DataFrame) -> pd.DataFrame:
     return trace.drop(columns=[c for c in TIMING_COLUMNS if c in trace.columns])
 
 
+class Recorded:
+    """A strategy that records every decision of the one it wraps: the visited mask it
+    saw and the cell it chose."""
+
+    def __init__(self, inner: Strategy) -> None:
+        self.inner = inner
+        self.name = inner.name
+        self.science_driven = inner.science_driven
+        self.decisions: list[tuple[np.ndarray, int | None]] = []
+
+    def next_cell(self, view: StepView) -> int | None:
+        cell = self.inner.next_cell(view)
+        self.decisions.append((view.visited.copy(), cell))
+        return cell
+
+
+def assert_meets_the_contract(
+    strategy: str, h: str, surface: Surface, fit: FitSettings, out: Path
+) -> None:
+    """The contract of any registered strategy at a horizon it declares: every decision
+    is an unvisited cell of the grid or None; the trial samples exactly those decisions
+    (after the initial walk of a science-driven strategy) and never resamples; it runs
+    its budget unless the strategy ends it; a science-driven strategy moves as
+    :func:`_check_contract_moves` says; the same seed gives the same trace; and the
+    trace passes the trace checks (`gpal check-traces`)."""
+    info = REGISTRY[strategy]
+    built: list[Recorded] = []
+
+    def recorded(grid: Grid, horizon: int | None) -> Recorded:
+        built.append(Recorded(info.factory(grid, horizon)))
+        return built[-1]
+
+    config = TrialConfig(surface.name, strategy, h, seed=1, n0=5, fit=fit)
+    REGISTRY[strategy] = replace(info, factory=recorded)
+    try:
+        trace = run_trial(surface, config)
+    finally:
+        REGISTRY[strategy] = info
+    (strategy_run,) = built
+    cells = trace["cell"].to_numpy()
+    n_max = math.ceil(surface.size / 2)
+
+    for k, (visited, cell) in enumerate(strategy_run.decisions):
+        assert cell is None or (0 <= cell < surface.size and not visited[cell]), (k, cell)
+    decided = [cell for _, cell in strategy_run.decisions if cell is not None]
+    walked = config.n0 if info.factory.science_driven else 0
+    assert cells[walked:].tolist() == decided
+    assert len(set(cells.tolist())) == len(trace)  # never resamples
+    assert len(trace) == n_max or strategy_run.decisions[-1][1] is None
+    np.testing.assert_array_equal(trace["x1"], surface.grid.coords[cells, 0])
+    np.testing.assert_array_equal(trace["x2"], surface.grid.coords[cells, 1])
+    np.testing.assert_array_equal(trace["step"], np.arange(len(trace)))
+    assert trace["rmse_true"].notna().any()  # at least one model was fitted
+    if info.factory.science_driven:
+        _check_contract_moves(trace, surface.grid, parse_horizon(strategy, h))
+    pd.testing.assert_frame_equal(_data(run_trial(surface, config)), _data(trace))
+    write_trace(trace, out, {**config.as_dict(), "surface_info": surface.describe()})
+    assert trace_problem(out) is None
+
+
 @pytest.mark.parametrize(("strategy", "h"), CASES)
 def test_every_registered_strategy_meets_the_contract(
     make_surface: Callable[..., Surface],
@@ -437,32 +501,124 @@ def test_every_registered_strategy_meets_the_contract(
     strategy: str,
     h: str,
 ) -> None:
-    """Any registered strategy at any horizon it declares: it stays on the grid, never
-    resamples, moves as the contract says, runs its budget (a science-blind path: its own
-    path), is deterministic for a seed, and writes a trace that passes the trace checks."""
-    surface = make_surface(7)
-    config = TrialConfig("tiny", strategy, h, seed=1, n0=5, fit=cheap_fit)
-    trace = run_trial(surface, config)
-    cells = trace["cell"].to_numpy()
-    n_max = math.ceil(surface.size / 2)
-    horizon = parse_horizon(strategy, h)
+    """Every strategy in the registry at every horizon it declares."""
+    assert_meets_the_contract(strategy, h, make_surface(7), cheap_fit, tmp_path / "trace.parquet")
 
-    assert ((cells >= 0) & (cells < surface.size)).all()
-    assert len(set(cells.tolist())) == len(trace)  # never resamples
-    np.testing.assert_array_equal(trace["x1"], surface.grid.coords[cells, 0])
-    np.testing.assert_array_equal(trace["x2"], surface.grid.coords[cells, 1])
-    np.testing.assert_array_equal(trace["step"], np.arange(len(trace)))
-    assert trace["rmse_true"].notna().any()  # at least one model was fitted
-    if REGISTRY[strategy].factory.science_driven:
-        assert len(trace) == n_max
-        _check_contract_moves(trace, surface.grid, horizon)
-    else:
-        path = make_strategy(strategy, surface.grid, horizon).path  # type: ignore[attr-defined]
-        assert cells.tolist() == path[:n_max]
-    pd.testing.assert_frame_equal(_data(run_trial(surface, config)), _data(trace))
-    out = tmp_path / "trace.parquet"
-    write_trace(trace, out, {**config.as_dict(), "surface_info": surface.describe()})
-    assert trace_problem(out) is None
+
+def test_every_strategy_decides_an_unvisited_cell_or_none() -> None:
+    """Every registered strategy at every declared horizon, straight from a view: on a
+    random posterior and visited set its cell is an unvisited cell of the grid, and with
+    every cell visited it has none."""
+    grid = _grid(6, 5)
+    rng = np.random.default_rng(0)
+    for strategy, h in CASES:
+        horizon = parse_horizon(strategy, h)
+        for _ in range(5):
+            visited = rng.random(grid.size) < 0.6
+            position = int(rng.choice(np.flatnonzero(visited)))
+            view = StepView(
+                grid, position, visited, horizon, rng.random(grid.size), rng.random(grid.size)
+            )
+            cell = make_strategy(strategy, grid, horizon).next_cell(view)
+            assert cell is None or (0 <= cell < grid.size and not visited[cell]), (strategy, h)
+        full = StepView(
+            grid, 0, np.ones(grid.size, bool), horizon, np.zeros(grid.size), np.ones(grid.size)
+        )
+        assert make_strategy(strategy, grid, horizon).next_cell(full) is None, (strategy, h)
+
+
+#: A plugin file as a user writes one: a new acquisition (the posterior mean's distance
+#: from the field's middle value) is one small class on top of a movement, and a
+#: science-blind path the other kind.
+PLUGIN = '''
+import numpy as np
+
+from gpal.strategies import JumpToTarget, SciencePolicy, StepView, register
+
+
+class MeanAboveMedian(SciencePolicy):
+    """Score how far the posterior mean lies above its median over the candidates."""
+
+    def score(self, view: StepView, cells: np.ndarray) -> np.ndarray:
+        assert view.mean is not None
+        return view.mean[cells] - np.median(view.mean[cells])
+
+
+@register("contract_plugin_high", horizons=("2", "global"))
+class HighMeanJump(MeanAboveMedian, JumpToTarget):
+    """Jump to the highest posterior mean within the horizon."""
+
+
+@register("contract_plugin_rows", horizons=("1", "3"))
+class EveryOtherCell:
+    """Science-blind: every h-th cell in index order, then stop."""
+
+    science_driven = False
+
+    def __init__(self, grid, horizon):
+        self.path = list(range(0, grid.size, horizon))
+
+    def next_cell(self, view: StepView) -> int | None:
+        return next((c for c in self.path if not view.visited[c]), None)
+'''
+
+
+@pytest.fixture
+def plugin_file(tmp_path: Path) -> Iterator[Path]:
+    """:data:`PLUGIN` written to a file and registered the one way plugins are (its
+    strategies leave the registry afterwards)."""
+    path = tmp_path / "my_strategies.py"
+    path.write_text(PLUGIN)
+    before = set(REGISTRY)
+    try:
+        yield path
+    finally:
+        for name in set(REGISTRY) - before:
+            del REGISTRY[name]
+
+
+def test_a_plugin_strategy_meets_the_contract(
+    plugin_file: Path,
+    make_surface: Callable[..., Surface],
+    cheap_fit: FitSettings,
+    tmp_path: Path,
+) -> None:
+    """The contract runs, unchanged, on the strategies of a plugin file: each of their
+    declared horizons runs a short trial on a tiny surface."""
+    names = load_plugin(plugin_file)
+    assert names == ("contract_plugin_high", "contract_plugin_rows")
+    assert load_plugin(plugin_file) == names  # a second load imports nothing twice
+    for strategy in names:
+        for h in REGISTRY[strategy].horizons:
+            out = tmp_path / f"{strategy}_{h}.parquet"
+            assert_meets_the_contract(strategy, h, make_surface(7), cheap_fit, out)
+
+
+def test_the_contract_can_fail(
+    plugin_file: Path, make_surface: Callable[..., Surface], cheap_fit: FitSettings, tmp_path: Path
+) -> None:
+    """A strategy whose path depends on how many were built before (not on the seed)
+    breaks the contract: the same seed gives another trace."""
+    load_plugin(plugin_file)
+
+    @register("contract_plugin_bad", horizons=("1",))
+    class Drifting:
+        """Every cell in index order, from one cell further on each time it is built."""
+
+        science_driven = False
+        built = 0
+
+        def __init__(self, grid: Grid, horizon: int | None) -> None:
+            Drifting.built += 1
+            self.path = [(c + Drifting.built) % grid.size for c in range(grid.size)]
+
+        def next_cell(self, view: StepView) -> int | None:
+            return next((c for c in self.path if not view.visited[c]), None)
+
+    with pytest.raises(AssertionError):
+        assert_meets_the_contract(
+            "contract_plugin_bad", "1", make_surface(7), cheap_fit, tmp_path / "t.parquet"
+        )
 
 
 @pytest.mark.parametrize("h", REGISTRY["gpal"].horizons)

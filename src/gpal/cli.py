@@ -755,33 +755,16 @@ def build_parser() -> argparse.ArgumentParser:
 def load_plugins(argv: Sequence[str]) -> None:
     """Import every ``--plugin FILE`` (a strategy module using ``@register``) before the
     parser is built, so the plugin's strategy is among the allowed ``--strategy`` values."""
-    import importlib.util
+    from gpal.strategies import StrategyError, load_plugin
 
     pre = argparse.ArgumentParser(add_help=False)
     pre.add_argument("--plugin", action="append", default=[])
     known, _ = pre.parse_known_args(argv)
-    for path in map(Path, known.plugin):
-        if not path.is_file():
-            _fail(f"plugin file {path} does not exist: pass the path of a strategy module")
-        spec = importlib.util.spec_from_file_location(f"gpal_plugin_{path.stem}", path)
-        if spec is None or spec.loader is None:
-            _fail(f"plugin file {path} is not a Python module: pass a .py file")
-        module = importlib.util.module_from_spec(spec)
+    for path in known.plugin:
         try:
-            spec.loader.exec_module(module)
-        except SyntaxError as err:
-            _fail(f"plugin file {path} has a syntax error (line {err.lineno}: {err.msg}): fix it")
-        except ImportError as err:
-            missing = f"module {err.name!r}" if err.name else "a module"
-            _fail(
-                f"plugin file {path} imports {missing}, which cannot be imported "
-                f"({str(err).splitlines()[0]}): install it or fix the import"
-            )
-        except ValueError as err:  # a StrategyError, e.g. a name registered twice
-            _fail(f"plugin file {path}: {str(err).splitlines()[0]}")
-        except Exception as err:  # any other fault of the user's module, in one line
-            reason = str(err).splitlines()[0] if str(err) else ""
-            _fail(f"plugin file {path} fails on import ({type(err).__name__}: {reason}): fix it")
+            load_plugin(path)
+        except StrategyError as err:
+            _fail(str(err))
 
 
 def main(argv: Sequence[str] | None = None) -> None:

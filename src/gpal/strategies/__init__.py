@@ -1,20 +1,18 @@
 """Exploration strategies, registered by name.
 
-Built-in strategies are imported here; a new one is a module under this package
-(or any module imported via the ``GPAL_PLUGINS`` environment variable) that uses
-``@register``. Registry key == module stem == Snakemake rule suffix.
+Every strategy module of this package is imported here; each uses ``@register``
+(registry key == module stem == Snakemake rule suffix). A strategy outside gpal is a
+plugin file (:func:`load_plugin`, ``gpal trial --plugin FILE``).
 """
 
 from __future__ import annotations
 
 import importlib
-import os
 import pkgutil
 
 from gpal.strategies.base import (
     REGISTRY,
     Horizon,
-    SciencePolicy,
     StepView,
     Strategy,
     StrategyError,
@@ -25,18 +23,24 @@ from gpal.strategies.base import (
     parse_horizon,
     register,
 )
+from gpal.strategies.plugins import load_plugin
+from gpal.strategies.science import (
+    JumpToTarget,
+    SciencePolicy,
+    SdPerDistance,
+    StepTowardTarget,
+    Variance,
+)
 
-_INFRASTRUCTURE = {"base", "blind"}
+#: Modules of this package that hold building blocks, not strategies.
+_INFRASTRUCTURE = {"base", "blind", "plugins", "science"}
 
 
 def _discover() -> None:
-    """Import every strategy module of this package, then any plugin modules named in
-    ``GPAL_PLUGINS`` (comma-separated module names)."""
+    """Import every strategy module of this package."""
     for module in pkgutil.iter_modules(__path__):
         if module.name not in _INFRASTRUCTURE:
             importlib.import_module(f"{__name__}.{module.name}")
-    for name in filter(None, os.environ.get("GPAL_PLUGINS", "").split(",")):
-        importlib.import_module(name.strip())
 
 
 _discover()
@@ -44,13 +48,18 @@ _discover()
 __all__ = [
     "REGISTRY",
     "Horizon",
+    "JumpToTarget",
     "SciencePolicy",
+    "SdPerDistance",
+    "StepTowardTarget",
     "StepView",
     "Strategy",
     "StrategyError",
+    "Variance",
     "declared_horizons",
     "get_info",
     "horizon_label",
+    "load_plugin",
     "make_strategy",
     "parse_horizon",
     "register",

@@ -56,14 +56,6 @@ class StepView:
         order = np.lexsort((candidates, tie, dist))
         return int(candidates[order[0]])
 
-    def argmax_variance(self, cells: np.ndarray) -> int | None:
-        """The cell of largest variance among ``cells`` (lowest index on ties)."""
-        if cells.size == 0:
-            return None
-        assert self.variance is not None, "this strategy needs the posterior"
-        cells = np.sort(cells)
-        return int(cells[int(np.argmax(self.variance[cells]))])
-
 
 class Strategy(Protocol):
     """The contract every strategy meets.
@@ -78,17 +70,6 @@ class Strategy(Protocol):
     def next_cell(self, view: StepView) -> int | None:
         """The next cell to sample, or None when the strategy has nothing left to do."""
         ...
-
-
-class SciencePolicy:
-    """Base of the science-driven strategies: they start with the initial random walk,
-    then decide from the posterior within their horizon."""
-
-    science_driven: ClassVar[bool] = True
-
-    def __init__(self, grid: Grid, horizon: Horizon) -> None:
-        self.grid = grid
-        self.horizon = horizon
 
 
 @dataclass(frozen=True)

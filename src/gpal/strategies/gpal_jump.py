@@ -2,17 +2,14 @@
 
 from __future__ import annotations
 
-from gpal.strategies.base import SciencePolicy, StepView, register
+from gpal.strategies.base import register
+from gpal.strategies.science import JumpToTarget, Variance
 
 
 @register("gpal_jump", horizons=("1", "2", "3", "5", "7", "10", "global"))
-class VarianceSeekingJump(SciencePolicy):
+class VarianceSeekingJump(Variance, JumpToTarget):
     """a = argmax_{unvisited r in horizon} Var[f(r)], else the nearest unvisited cell.
 
     The follow-up's distance-constrained policy; horizon ``global`` is its
     "conventional" policy.
     """
-
-    def next_cell(self, view: StepView) -> int | None:
-        target = view.argmax_variance(view.unvisited(view.within_horizon()))
-        return target if target is not None else view.nearest_unvisited()

@@ -1,0 +1,59 @@
+"""Strategy plugins: a Python file outside gpal that registers strategies with ``@register``.
+
+It is the one way to add a strategy without editing gpal: ``gpal trial --plugin FILE``
+imports the file before the command line is parsed, and the workflow's rule file of the
+strategy passes it (README "Adding a strategy").
+"""
+
+from __future__ import annotations
+
+import importlib.util
+from pathlib import Path
+
+from gpal.strategies.base import REGISTRY, StrategyError
+
+#: Plugin files imported so far (resolved path -> the strategies each registered), so
+#: that naming a file twice in one process imports it once.
+_LOADED: dict[Path, tuple[str, ...]] = {}
+
+
+def load_plugin(path: Path | str) -> tuple[str, ...]:
+    """Import the strategy module at ``path``; return the names it registered.
+
+    Every fault of the file (missing, not Python, a syntax error, an import that fails, a
+    name registered twice, any other error on import) is a one-line
+    :class:`StrategyError` naming the file and the fix."""
+    path = Path(path)
+    if not path.is_file():
+        raise StrategyError(
+            f"plugin file {path} does not exist: pass the path of a strategy module"
+        )
+    key = path.resolve()
+    if key in _LOADED:
+        return _LOADED[key]
+    spec = importlib.util.spec_from_file_location(f"gpal_plugin_{path.stem}", path)
+    if spec is None or spec.loader is None:
+        raise StrategyError(f"plugin file {path} is not a Python module: pass a .py file")
+    module = importlib.util.module_from_spec(spec)
+    before = set(REGISTRY)
+    try:
+        spec.loader.exec_module(module)
+    except SyntaxError as err:
+        raise StrategyError(
+            f"plugin file {path} has a syntax error (line {err.lineno}: {err.msg}): fix it"
+        ) from None
+    except ImportError as err:
+        missing = f"module {err.name!r}" if err.name else "a module"
+        raise StrategyError(
+            f"plugin file {path} imports {missing}, which cannot be imported "
+            f"({str(err).splitlines()[0]}): install it or fix the import"
+        ) from None
+    except ValueError as err:  # a StrategyError, e.g. a name registered twice
+        raise StrategyError(f"plugin file {path}: {str(err).splitlines()[0]}") from None
+    except Exception as err:  # any other fault of the user's module, in one line
+        reason = str(err).splitlines()[0] if str(err) else ""
+        raise StrategyError(
+            f"plugin file {path} fails on import ({type(err).__name__}: {reason}): fix it"
+        ) from None
+    _LOADED[key] = tuple(sorted(set(REGISTRY) - before))
+    return _LOADED[key]

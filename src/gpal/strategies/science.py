@@ -1,0 +1,100 @@
+"""Science-driven strategies as two choices: what they score and how they move.
+
+A science policy scores the unvisited cells inside its horizon (an *acquisition*: the
+posterior variance, the posterior sd per unit distance, ...), takes the best-scoring
+cell as its target (ties: the lowest cell index), and then *moves*: one step toward the
+target, or straight to it. A strategy is one acquisition and one movement, e.g.::
+
+    class VarianceSeekingJump(Variance, JumpToTarget): ...
+
+so a new acquisition is one small class with a :meth:`SciencePolicy.score` method.
+"""
+
+from __future__ import annotations
+
+from typing import ClassVar
+
+import numpy as np
+
+from gpal.grid import Grid
+from gpal.strategies.base import Horizon, StepView
+
+
+class SciencePolicy:
+    """Base of the science-driven strategies: they start with the initial random walk,
+    then move on the posterior's score of the unvisited cells within their horizon."""
+
+    science_driven: ClassVar[bool] = True
+
+    def __init__(self, grid: Grid, horizon: Horizon) -> None:
+        self.grid = grid
+        self.horizon = horizon
+
+    def score(self, view: StepView, cells: np.ndarray) -> np.ndarray:
+        """The acquisition: one score per cell of ``cells`` (sorted, unvisited, inside
+        the horizon); the highest is the target."""
+        raise NotImplementedError
+
+    def move(self, view: StepView, target: int | None) -> int | None:
+        """The movement: the next cell given the target (None: no unvisited cell is
+        inside the horizon)."""
+        raise NotImplementedError
+
+    def target(self, view: StepView) -> int | None:
+        """The unvisited cell of highest score within the horizon (lowest index on ties),
+        or None if the horizon holds no unvisited cell."""
+        cells = np.sort(view.unvisited(view.within_horizon()))
+        if cells.size == 0:
+            return None
+        return int(cells[int(np.argmax(self.score(view, cells)))])
+
+    def next_cell(self, view: StepView) -> int | None:
+        return self.move(view, self.target(view))
+
+
+# --- acquisitions: what a policy scores ------------------------------------------------
+
+
+def posterior_variance(view: StepView) -> np.ndarray:
+    """The latent posterior variance at every cell (science-driven views carry it)."""
+    assert view.variance is not None, "this strategy needs the posterior"
+    return view.variance
+
+
+class Variance(SciencePolicy):
+    """Score Var[f(r)], the latent posterior variance."""
+
+    def score(self, view: StepView, cells: np.ndarray) -> np.ndarray:
+        return posterior_variance(view)[cells]
+
+
+class SdPerDistance(SciencePolicy):
+    """Score sigma(r) / ||r - p||: the latent posterior sd per unit (Euclidean) distance
+    from the rover's position p."""
+
+    def score(self, view: StepView, cells: np.ndarray) -> np.ndarray:
+        sd = np.sqrt(np.maximum(posterior_variance(view)[cells], 0.0))
+        return sd / view.grid.distances_from(view.position)[cells]
+
+
+# --- movements: how a policy gets there ------------------------------------------------
+
+
+class StepTowardTarget(SciencePolicy):
+    """Move ONE step: to the unvisited 8-neighbour closest to the target (ties: lowest
+    cell index). Boxed in (every neighbour visited) or without a target, drive to the
+    unvisited cell nearest the rover (ties toward the target)."""
+
+    def move(self, view: StepView, target: int | None) -> int | None:
+        free = view.unvisited(view.grid.neighbours(view.position))
+        if free.size == 0 or target is None:
+            return view.nearest_unvisited(toward=target)
+        dist = np.round(view.grid.distances_from(target)[free], 9)
+        return int(free[np.lexsort((free, dist))[0]])
+
+
+class JumpToTarget(SciencePolicy):
+    """Drive straight to the target; without one, to the unvisited cell nearest the rover."""
+
+    def move(self, view: StepView, target: int | None) -> int | None:
+        return target if target is not None else view.nearest_unvisited()
