@@ -25,6 +25,9 @@ for strategy_rules in sorted(Path(workflow.basedir, "workflow/rules/strategies")
     include: strategy_rules
 
 
+check_plan(config)
+
+
 include: "workflow/rules/aggregate.smk"
 include: "workflow/rules/figures.smk"
 include: "workflow/rules/animations.smk"

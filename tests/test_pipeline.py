@@ -140,16 +140,21 @@ def test_changing_one_strategy_reruns_only_its_trials(tiny_run, tmp_path):
 TOY_POLICY = '''
 """Toy strategy for the extension test: the lowest-index unvisited cell in the horizon."""
 
-from gpal.strategies import SciencePolicy, StepView, register
+import numpy as np
+
+from gpal.strategies import JumpToTarget, SciencePolicy, StepView, register
+
+
+class LowestIndex(SciencePolicy):
+    """Score a cell by minus its index: the lowest-index cell scores highest."""
+
+    def score(self, view: StepView, cells: np.ndarray) -> np.ndarray:
+        return -cells.astype(float)
 
 
 @register("toy", horizons=("2",))
-class LowestIndexFirst(SciencePolicy):
+class LowestIndexFirst(LowestIndex, JumpToTarget):
     """Go to the unvisited cell of lowest index within the horizon, else the nearest one."""
-
-    def next_cell(self, view: StepView) -> int | None:
-        free = view.unvisited(view.within_horizon())
-        return int(free.min()) if free.size else view.nearest_unvisited()
 '''
 
 TOY_RULE = """
@@ -162,7 +167,7 @@ use rule trial_template as trial_toy with:
         strategy="toy",
         settings=trial_settings("toy"),
         fit=trial_fit_mode("toy"),
-        plugin="--plugin workflow/strategies/toy.py",
+        plugin=strategy_plugin("workflow/strategies/toy.py"),
 """
 
 

@@ -82,7 +82,7 @@ def check_plan(config):
     trials = 0
     for name, entry in config["strategies"].items():
         trials += len(entry["horizons"]) * entry["seeds"] * len(config["surfaces"])
-        info = REGISTRY.get(name)  # plugin strategies register when their trials run
+        info = REGISTRY.get(name)  # unknown: all_traces() names the missing rule file
         if info is None or entry["seeds"] == 0:
             continue
         check_declared_horizons(f"strategies.{name}.horizons", name, entry["horizons"])
@@ -120,7 +120,8 @@ def check_plan(config):
 
 CATALOG = load_config_catalog()
 validate_config(config, CATALOG)
-check_plan(config)
+# check_plan(config) runs in the Snakefile, once the strategy rule files (and the plugin
+# files they name) are included: it needs every strategy's declared horizons.
 
 #: Every rule's outputs (and logs) go under the config's results folder, so that each
 #: study config (workflow/config_jump.yaml, workflow/config_followup.yaml) has its own;
@@ -421,6 +422,19 @@ def section_pages():
 def active_strategies():
     """Strategies with at least one seed in the config."""
     return [name for name, entry in config["strategies"].items() if entry["seeds"] > 0]
+
+
+def strategy_plugin(path):
+    """The `plugin` param of a trial rule whose strategy is a plugin file (README 'Adding a
+    strategy'): ``--plugin PATH``. The file is imported here as well, so that the config
+    check knows the strategy and its declared horizons before any job runs."""
+    from gpal.strategies import StrategyError, load_plugin
+
+    try:
+        load_plugin(path)
+    except StrategyError as err:
+        raise SystemExit(str(err)) from None
+    return f"--plugin {shlex.quote(path)}"
 
 
 def trace_pattern(strategy):
