@@ -45,7 +45,9 @@ def test_own_tables_in_a_database_that_attaches_ours(good_trace: Path, monkeypat
     recipe = _block_after("**The database is derived.**")
     assert "ATTACH 'results/gpal.duckdb'" in recipe and "READ_ONLY" in recipe
     with duckdb.connect("mine.duckdb") as con:
-        con.execute(recipe.replace("min_error = 0", "true"))  # the tiny trial may miss it
+        con.execute(
+            recipe.replace("WHERE found_minimum", "WHERE true")
+        )  # the tiny trial may miss it
     build_database([good_trace], surfaces, ours)  # the next pipeline run rebuilds ours
     with duckdb.connect("mine.duckdb", read_only=True) as con:
         assert con.execute("SELECT count(*) FROM my_picks").fetchone() == (1,)

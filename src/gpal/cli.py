@@ -245,6 +245,7 @@ def cmd_derive_dem(args: argparse.Namespace) -> None:
 
 def cmd_build_db(args: argparse.Namespace) -> None:
     from gpal.database import build_database, export_summary
+    from gpal.metrics import MIN_SETTLED
 
     _check_writable(Path(args.out))
     if args.tables:
@@ -264,7 +265,8 @@ def cmd_build_db(args: argparse.Namespace) -> None:
                 "--expect-settings must map each strategy to an object of surface -> its "
                 "settings object"
             )
-    build_database(args.traces, args.surfaces, Path(args.out), args.min_settled, expected)
+    min_settled = MIN_SETTLED if args.min_settled is None else args.min_settled
+    build_database(args.traces, args.surfaces, Path(args.out), min_settled, expected)
     print(f"database: {len(args.traces)} trials -> {args.out}", file=sys.stderr)
     if args.tables:
         for path in export_summary(Path(args.out), Path(args.tables)):
@@ -614,7 +616,9 @@ def build_parser() -> argparse.ArgumentParser:
     db.add_argument("--surfaces", nargs="+", required=True, help="gridded surface files")
     db.add_argument("--out", required=True, help="database file, e.g. results/gpal.duckdb")
     db.add_argument("--tables", help="also export summary CSV/Markdown into this folder")
-    db.add_argument("--min-settled", type=int, default=10, help="models inside the band")
+    db.add_argument(
+        "--min-settled", type=int, help="models inside the band (default: gpal.metrics.MIN_SETTLED)"
+    )
     db.add_argument(
         "--expect-settings",
         help="JSON: strategy -> surface -> the trial settings the run asks for (as "

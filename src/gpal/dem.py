@@ -23,8 +23,6 @@ failure leaves nothing behind.
 
 from __future__ import annotations
 
-import os
-import tempfile
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
@@ -36,6 +34,7 @@ from rasterio.crs import CRS
 from rasterio.errors import CRSError, NotGeoreferencedWarning
 from rasterio.transform import Affine
 
+from gpal.files import atomic_path
 from gpal.lunar import _READ_ERRORS, RasterError, _has_geotransform, _one_line, _require_file
 
 Encoding = Literal["band", "red_green"]
@@ -191,11 +190,8 @@ def _apply_window(
 def _write_atomic(
     out: Path, metres: np.ndarray, transform: Affine, crs: CRS, source_name: str
 ) -> None:
-    """Write the GeoTIFF beside ``out`` under a temporary name, then rename it."""
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp_name = tempfile.mkstemp(prefix=f".{out.name}.", suffix=".tif", dir=out.parent)
-    os.close(fd)
-    tmp = Path(tmp_name)
+    """Write the GeoTIFF beside ``out`` under a temporary name, then rename it
+    (:func:`gpal.files.atomic_path`)."""
     profile = {
         "driver": "GTiff",
         "height": metres.shape[0],
@@ -210,10 +206,6 @@ def _write_atomic(
         "blockysize": 256,
         "compress": "deflate",
     }
-    try:
-        with rasterio.open(tmp, "w", **profile) as ds:
-            ds.write(metres, 1)
-            ds.update_tags(units="m", source=source_name)
-        os.replace(tmp, out)
-    finally:
-        tmp.unlink(missing_ok=True)
+    with atomic_path(out, suffix=".tif") as tmp, rasterio.open(tmp, "w", **profile) as ds:
+        ds.write(metres, 1)
+        ds.update_tags(units="m", source=source_name)

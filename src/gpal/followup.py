@@ -47,8 +47,11 @@ from gpal.checks import (
 from gpal.database import connect_read_only, horizon_key
 from gpal.files import atomic_path, write_text
 from gpal.pages import Part, markdown, render_html
+from gpal.strategies import declared_configs
 
-CONSTRAINED: tuple[Config, ...] = tuple(("gpal_jump", h) for h in ("1", "2", "3", "5", "7", "10"))
+CONSTRAINED: tuple[Config, ...] = tuple(
+    c for c in declared_configs("gpal_jump") if c[1] != "global"
+)
 CONVENTIONAL: Config = ("gpal_jump", "global")
 NORMALIZED: Config = ("gpal_norm", "global")
 POLICIES: tuple[Config, ...] = (*CONSTRAINED, CONVENTIONAL, NORMALIZED)

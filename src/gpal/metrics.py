@@ -15,6 +15,9 @@ import pandas as pd
 
 BAND_FRACTION = 0.02
 MIN_SETTLED = 10
+#: A trial *found the minimum* when the last model's predicted minimum lies within this
+#: distance of the truth's (grid coordinates: in practice on the same cell, distance 0).
+FOUND_MINIMUM_TOLERANCE = 1e-9
 
 
 #: Column types of the ``metrics`` table (nullable where a trial may lack the value).
@@ -40,6 +43,7 @@ METRIC_TYPES: dict[str, str] = {
     "final_rmse": "Float64",
     "final_nrmse": "Float64",
     "min_error": "Float64",
+    "found_minimum": "boolean",
     "loo_converged": "boolean",
     "loo_samples_to_converge": "Int64",
     "loo_distance_to_converge": "Float64",
@@ -151,6 +155,7 @@ def trial_metrics(
         "final_rmse": truth.ef,
         "final_nrmse": truth.ef / facts.truth_range if len(models) else None,
         "min_error": min_error,
+        "found_minimum": min_error is not None and abs(min_error) < FOUND_MINIMUM_TOLERANCE,
         "loo_converged": loo.converged,
         "loo_samples_to_converge": None if loo_samples is None else int(loo_samples) + 1,
         "loo_distance_to_converge": _at(models, loo, "distance_cum"),

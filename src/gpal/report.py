@@ -50,15 +50,12 @@ from gpal.checks import (
 from gpal.database import DatabaseError, connect_read_only
 from gpal.files import atomic_path, write_text
 from gpal.pages import Part, markdown, render_html
+from gpal.strategies import declared_configs
 
 __all__ = ["CLAIMS", "NOT", "NOT_RUN", "PARTLY", "REPRODUCED", "SURFACE_TITLES", "range_verdict"]
 
-BLIND: tuple[Config, ...] = (
-    ("spiral", "1"), ("spiral", "2"), ("spiral", "4"),
-    ("boustrophedon", "1"), ("boustrophedon", "2"), ("boustrophedon", "5"),
-    ("boustrophedon", "10"),
-)  # fmt: skip
-GPAL: tuple[Config, ...] = (("gpal", "1"), ("gpal", "3"), ("gpal", "global"))
+BLIND: tuple[Config, ...] = declared_configs("spiral", "boustrophedon")
+GPAL: tuple[Config, ...] = declared_configs("gpal")
 EVERYONE: tuple[Config, ...] = (*BLIND, *GPAL)
 NN, LOCAL, GLOBAL = GPAL
 LABELS = {"1": "NN", "3": "local", "global": "global"}
@@ -362,7 +359,6 @@ def seed_results(con: duckdb.DuckDBPyConnection) -> Results:
     trials = con.execute(
         "SELECT * FROM metrics JOIN compat_metrics USING (surface, strategy, horizon, seed)"
     ).df()
-    trials["found_minimum"] = trials["min_error"].abs() < 1e-9
     return Results(trials, label)
 
 

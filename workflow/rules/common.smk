@@ -280,7 +280,10 @@ def raw_source_args(wildcards):
 
 
 def noise_model_arg(wildcards):
-    return f"--noise-model {config['noise_model']}" if "noisy" in wildcards.surface else ""
+    """`--noise-model` of the config's `noise_model` for a surface the catalog gives the
+    paper's Gaussian noise (parabola_noisy, townsend_noisy); none for any other."""
+    noisy = CATALOG[wildcards.surface].noise_model == "gaussian"
+    return f"--noise-model {config['noise_model']}" if noisy else ""
 
 
 def strategy_trials(strategy):

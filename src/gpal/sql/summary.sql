@@ -28,7 +28,7 @@ SELECT
     median(min_error)                                   AS min_error_median,
     quantile_cont(min_error, 0.25)                      AS min_error_q25,
     quantile_cont(min_error, 0.75)                      AS min_error_q75,
-    avg(CASE WHEN min_error = 0 THEN 1.0 ELSE 0.0 END)  AS found_minimum_rate,
+    avg(CASE WHEN found_minimum THEN 1.0 ELSE 0.0 END)  AS found_minimum_rate,
     avg(CASE WHEN loo_converged = converged THEN 1.0 ELSE 0.0 END) AS loo_agreement_rate
 FROM metrics
 GROUP BY surface, strategy, horizon

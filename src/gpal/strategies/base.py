@@ -155,6 +155,12 @@ def parse_horizon(strategy: str, text: str | int) -> Horizon:
     )
 
 
+def declared_configs(*strategies: str) -> tuple[tuple[str, str], ...]:
+    """Every (strategy, horizon) the given strategies declare, in the order given and
+    declared: the configurations the reports' claims are about."""
+    return tuple((name, h) for name in strategies for h in get_info(name).horizons)
+
+
 def get_info(strategy: str) -> StrategyInfo:
     if strategy not in REGISTRY:
         raise StrategyError(
