@@ -15,7 +15,7 @@ import pandas as pd
 import pytest
 import torch
 
-from gpal.gp import FitSettings
+from gpal.gp.schedule import FitSettings
 from gpal.grid import Grid
 from gpal.simulate import TrialConfig, run_trial
 from gpal.surfaces import Surface

@@ -19,7 +19,7 @@ from workflow_runs import run_gpal
 
 from gpal.animate import frame_steps, replay
 from gpal.database import build_database
-from gpal.gp import FitSettings
+from gpal.gp.schedule import FitSettings
 from gpal.simulate import TrialConfig, run_trial
 
 #: Seconds a render may take on a loaded machine (it needs a few when the machine is idle).

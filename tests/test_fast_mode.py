@@ -20,20 +20,11 @@ import pytest
 import torch
 
 from gpal.benchmarks import compare_fit_modes, fit_rule, fit_traces, old_rule, speed
-from gpal.gp import (
-    DTYPE,
-    FitSettings,
-    GridPosterior,
-    Learner,
-    MarginalLikelihood,
-    adam_fit,
-    default_raw_vector,
-    due_for_refit,
-    load_raw_vector,
-    new_model,
-    raw_vector,
-    train,
-)
+from gpal.gp.fit import NegativeLogLikelihood, adam_fit, train
+from gpal.gp.learner import Learner
+from gpal.gp.model import DTYPE, default_raw_vector, load_raw_vector, new_model, raw_vector
+from gpal.gp.posterior import GridPosterior
+from gpal.gp.schedule import FitSettings, due_for_refit
 from gpal.simulate import TrialConfig, run_trial
 from gpal.storage import TIMING_COLUMNS, to_table
 from gpal.surfaces import Surface
@@ -98,7 +89,7 @@ def test_objective_is_gpytorchs_exact_mll_with_its_gradient() -> None:
             model.likelihood.noise_covar.raw_noise.grad.reshape(-1),
         ]
     )
-    objective = MarginalLikelihood(x, y)
+    objective = NegativeLogLikelihood(x, y)
     raw = raw_vector(model)
     assert objective.value(raw) == pytest.approx(float(loss.detach()), abs=1e-10)
     np.testing.assert_allclose(objective.gradient(raw).numpy(), autograd.numpy(), atol=1e-10)
@@ -108,7 +99,7 @@ def test_adam_fit_is_the_papers_training_loop() -> None:
     x, y = _data(12, seed=1)
     reference = new_model(x, y)
     train(reference, iterations=30, lr=0.1)
-    raw = adam_fit(MarginalLikelihood(x, y), default_raw_vector(), iterations=30, lr=0.1)
+    raw = adam_fit(NegativeLogLikelihood(x, y), default_raw_vector(), iterations=30, lr=0.1)
     np.testing.assert_allclose(raw.numpy(), raw_vector(reference).numpy(), atol=1e-7)
 
 
@@ -208,7 +199,7 @@ def test_a_refit_loads_the_fitted_values_into_the_model() -> None:
     x, y = _data(8, seed=2)
     learner = Learner(x.numpy(), capacity=8, settings=FitSettings(mode="fast", iterations=7))
     record = learner.update(list(range(8)), y.numpy())
-    raw = adam_fit(MarginalLikelihood(x, y), default_raw_vector(), 7, 0.1)
+    raw = adam_fit(NegativeLogLikelihood(x, y), default_raw_vector(), 7, 0.1)
     model = new_model(x, y)
     load_raw_vector(model, raw)
     assert record.refit

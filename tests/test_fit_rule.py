@@ -10,7 +10,7 @@ import pytest
 
 from gpal.benchmarks import fit_rule, shadow
 from gpal.benchmarks.fit_rule import Verdict
-from gpal.gp import FitSettings
+from gpal.gp.schedule import FitSettings
 from gpal.metrics import SurfaceFacts
 from gpal.simulate import TrialConfig, run_trial
 from gpal.storage import TIMING_COLUMNS

@@ -10,7 +10,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from gpal.gp import FitRecord, Hyperparameters
+from gpal.gp.learner import FitRecord
+from gpal.gp.model import Hyperparameters
 from gpal.signals import SignalTracker, predictive_nlpd, relative_change
 from gpal.simulate import TrialConfig, run_trial
 from gpal.stopping import StoppingError, TruthFreeTrace, first_stop, make_rule

@@ -9,7 +9,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from gpal.gp import FitSettings
+from gpal.gp.schedule import FitSettings
 from gpal.seeding import stream
 from gpal.simulate import TrialConfig, TrialConfigError, budget, run_trial
 from gpal.storage import TIMING_COLUMNS

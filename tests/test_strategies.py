@@ -17,7 +17,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from gpal.gp import FitSettings
+from gpal.gp.schedule import FitSettings
 from gpal.grid import Grid
 from gpal.simulate import TrialConfig, run_trial
 from gpal.storage import TIMING_COLUMNS, trace_problem, write_trace

@@ -26,9 +26,10 @@ import torch
 from workflow_runs import run_gpal, snakemake, trace_digest
 
 import gpal.database
-import gpal.gp
+import gpal.gp.linalg
 from gpal.database import build_database
-from gpal.gp import DTYPE, MIN_NOISE, GridPosterior, new_model
+from gpal.gp.model import DTYPE, MIN_NOISE, new_model
+from gpal.gp.posterior import GridPosterior
 from gpal.grid import Grid
 from gpal.simulate import TrialConfig, run_trial
 from gpal.storage import write_surface
@@ -73,7 +74,8 @@ class _FlakyLinalg:
 
     def cholesky_ex(self, matrix: torch.Tensor, *args: object, **kwargs: object):
         chol, info = torch.linalg.cholesky_ex(matrix, *args, **kwargs)
-        if not isinstance(sys._getframe(1).f_locals.get("self"), GridPosterior):
+        # frame 1 is the shared cholesky_with_jitter, frame 2 the code that asked for it
+        if not isinstance(sys._getframe(2).f_locals.get("self"), GridPosterior):
             return chol, info
         fail = not self._failed_last  # fail, succeed, fail, ...: each reset's first try fails
         self._failed_last = fail
@@ -87,7 +89,7 @@ class _FlakyLinalg:
 
 
 class _TorchWithFlakyCholesky:
-    """``torch`` as gpal.gp sees it, but with :class:`_FlakyLinalg` (GPyTorch unaffected)."""
+    """``torch`` as gpal.gp.linalg sees it, but with :class:`_FlakyLinalg` (GPyTorch unaffected)."""
 
     def __init__(self) -> None:
         self.linalg = _FlakyLinalg()
@@ -101,7 +103,7 @@ def test_trace_records_jitter_of_a_failed_cholesky(
 ) -> None:
     surface, config, plain = tiny_trace
     flaky = _TorchWithFlakyCholesky()
-    monkeypatch.setattr(gpal.gp, "torch", flaky)
+    monkeypatch.setattr(gpal.gp.linalg, "torch", flaky)
     trace = run_trial(surface, config)
     models = trace[trace["rmse_true"].notna()]
     assert flaky.linalg.failures == len(models) > 0  # paper mode: one reset per model

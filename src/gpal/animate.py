@@ -4,7 +4,7 @@ A trace stores the final posterior map only, so the maps in between are recomput
 cheaply: no model is refitted. Each trace row records the hyperparameters the trial's
 model had at that sample (constant, output scale, two lengthscales, noise), and for fixed
 hyperparameters the GP posterior is exact linear algebra. :func:`replay` feeds the
-recorded samples into a :class:`gpal.gp.GridPosterior` with those hyperparameters:
+recorded samples into a :class:`gpal.gp.posterior.GridPosterior` with those hyperparameters:
 between refits (fast mode) each frame appends its new samples in O(n N); where the
 hyperparameters change (every sample in paper mode) it refactorises on the n samples
 once, O(n^3 + n^2 N) - never the 100 Adam iterations per fit that the trial paid for. The
@@ -36,7 +36,8 @@ import torch
 from matplotlib.animation import PillowWriter
 
 from gpal.files import atomic_path, write_text
-from gpal.gp import DTYPE, GridPosterior, new_model
+from gpal.gp.model import DTYPE, new_model
+from gpal.gp.posterior import GridPosterior
 from gpal.plotting import (
     _image,
     _unit,

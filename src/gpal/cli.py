@@ -34,7 +34,7 @@ def _fail(message: str) -> NoReturn:
 def _settings_from_json(text: str | None) -> dict[str, object]:
     """Trial settings given as JSON: n0, budget_fraction, budget_samples, base_seed,
     variance_stop, fit, and stop (a stopping rule) with stopping (the rules' parameters)."""
-    from gpal.gp import FitSettings
+    from gpal.gp.schedule import FitSettings
 
     if not text:
         return {}
@@ -141,7 +141,7 @@ class _ProgressLine:
 def cmd_trial(args: argparse.Namespace) -> None:
     import torch
 
-    from gpal.gp import FitSettings
+    from gpal.gp.schedule import FitSettings
     from gpal.settings import check_stopping_settings, check_trial_settings
     from gpal.simulate import TrialConfig, run_trial
 

@@ -21,7 +21,9 @@ import math
 
 import numpy as np
 
-from gpal.gp import FitRecord, GridPosterior, Hyperparameters
+from gpal.gp.learner import FitRecord
+from gpal.gp.model import Hyperparameters
+from gpal.gp.posterior import GridPosterior
 
 #: The hyperparameters ``hp_change`` compares: those with a scale (all are positive).
 SCALE_HYPERPARAMETERS = ("outputscale", "lengthscale1", "lengthscale2", "noise")

@@ -17,7 +17,9 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 import pandas as pd
 
-from gpal.gp import FitRecord, FitSettings, GridPosterior, Learner
+from gpal.gp.learner import FitRecord, Learner
+from gpal.gp.posterior import GridPosterior
+from gpal.gp.schedule import FitSettings
 from gpal.seeding import stream
 from gpal.settings import sample_budget
 from gpal.signals import SignalTracker

@@ -3,7 +3,7 @@
 Where a paper-mode trial is too expensive to run (Townsend: up to 1301 samples, a
 fresh 100-iteration fit at each), a fast trial is run and, at every ``every``-th sample
 count past the dense-refit phase, the paper fit (a fresh model, GPyTorch's Adam from
-the defaults; :class:`gpal.gp.Learner` in ``paper`` mode) is also made on exactly the
+the defaults; :class:`gpal.gp.learner.Learner` in ``paper`` mode) is also made on exactly the
 trial's data. The shadow never steers: the trial goes on with its fast model. Each
 shadow point records both models' true RMSE over the grid, their hyperparameters and
 the next cell each would choose.
@@ -20,7 +20,9 @@ from dataclasses import asdict, replace
 import numpy as np
 import pandas as pd
 
-from gpal.gp import FitSettings, GridPosterior, Learner
+from gpal.gp.learner import Learner
+from gpal.gp.posterior import GridPosterior
+from gpal.gp.schedule import FitSettings
 from gpal.simulate import ModelStep
 from gpal.surfaces import Surface
 
