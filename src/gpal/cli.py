@@ -427,12 +427,37 @@ def cmd_query(args: argparse.Namespace) -> None:
         print(f"query: {rows} rows -> {args.out}", file=sys.stderr)
 
 
+#: Where each ``gpal bench KIND`` writes by default.
+BENCH_OUT = {
+    "grid": "results/benchmarks/grid_seconds.txt",
+    "gradient": "results/benchmarks/gradient.md",
+}
+
+
+def cmd_bench(args: argparse.Namespace) -> None:
+    """Run the benchmark ``args.kind`` names."""
+    {"grid": cmd_bench_grid, "gradient": cmd_bench_gradient}[args.kind](args)
+
+
+def cmd_bench_gradient(args: argparse.Namespace) -> None:
+    """Time the fast fit's closed-form gradient against autograd; write the table."""
+    from gpal.benchmarks.gradient import SIZES, run
+
+    if args.passed_on:
+        _fail("`gpal bench gradient` takes no arguments after --")
+    out = Path(args.out or BENCH_OUT["gradient"])
+    _check_writable(out)
+    table = run(out, args.sizes or SIZES)
+    print(table.to_string(index=False))
+    print(f"bench gradient: {len(table)} sizes -> {out}", file=sys.stderr)
+
+
 def cmd_bench_grid(args: argparse.Namespace) -> None:
     """Time a fresh clone's full pipeline run; write the record (and the README block)."""
     from gpal.benchmarks.grid import GridBenchError, readme_lines, run, write_record
     from gpal.report import replace_block
 
-    out = Path(args.out)
+    out = Path(args.out or BENCH_OUT["grid"])
     _check_writable(out)
     start = f"<!-- {args.block}:start -->"
     if args.update_readme and start not in Path(args.update_readme).read_text():
@@ -725,13 +750,25 @@ def build_parser() -> argparse.ArgumentParser:
 
     bench = sub.add_parser(
         "bench",
-        help="benchmarks: `gpal bench grid [-- SNAKEMAKE ARGS]` times the full pipeline",
-        epilog="Arguments after -- go to snakemake, e.g. -- --configfile fast.yaml",
+        help="benchmarks: `gpal bench grid [-- SNAKEMAKE ARGS]` times the full pipeline, "
+        "`gpal bench gradient` the fast fit's closed-form gradient against autograd",
+        epilog="Arguments after -- go to snakemake (grid only), e.g. -- --configfile fast.yaml",
     )
-    bench.add_argument("kind", choices=("grid",))
+    bench.add_argument("kind", choices=tuple(BENCH_OUT))
     bench.add_argument("--repo", default=".", help="repository whose HEAD is cloned")
     bench.add_argument("--jobs", type=int, default=2, help="snakemake -j (default 2)")
-    bench.add_argument("--out", default="results/benchmarks/grid_seconds.txt")
+    bench.add_argument(
+        "--out",
+        help="record to write (grid: results/benchmarks/grid_seconds.txt; gradient: "
+        "results/benchmarks/gradient.md and its .csv)",
+    )
+    bench.add_argument(
+        "--sizes",
+        type=int,
+        nargs="+",
+        help="gradient: training-set sizes to time (default: the trials' sizes, "
+        "gpal.benchmarks.gradient.SIZES)",
+    )
     bench.add_argument("--update-readme", metavar="README", help="rewrite its speed block")
     bench.add_argument(
         "--block", default="speed", help="with --update-readme: the block to rewrite (speed)"
@@ -743,7 +780,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     bench.add_argument("--keep", help="copy the clone's results folder here")
     bench.set_defaults(passed_on=[])  # gpal bench grid [options] -- SNAKEMAKE ARGS
-    bench.set_defaults(func=cmd_bench_grid)
+    bench.set_defaults(func=cmd_bench)
 
     check = sub.add_parser("check-traces", help="fail if a trace holds NaN/infinite values")
     check.add_argument("traces", nargs="+", metavar="FILE", help="trace Parquet files")
