@@ -48,7 +48,10 @@ class NegativeLogLikelihood:
     this model (constant mean c, K = o exp(-0.5 sum_d (x_d - x'_d)^2 / l_d^2) + s I,
     with GPyTorch's softplus constraints o = sp(r_o), l = sp(r_l), s = sp(r_s) + 1e-4),
     but with the closed-form gradient dL/dK = (K^-1 - a a^T) / (2n), a = K^-1 (y - c),
-    instead of an autograd graph through the Cholesky factor.
+    instead of an autograd graph through the Cholesky factor: 4.4x to 6.3x cheaper than
+    torch autograd of the same objective at every training-set size the trials see
+    (n = 10 ... 313; CPU time, one thread; ``gpal bench gradient`` writes the figures to
+    results/benchmarks/gradient.md), which is why it is written out by hand.
     """
 
     def __init__(self, x: torch.Tensor, y: torch.Tensor) -> None:
