@@ -2,9 +2,10 @@
 
 ``gpal bench grid`` times a fresh clone's full pipeline (:mod:`gpal.benchmarks.grid`),
 ``gpal bench speed`` the fit modes on single trials (:mod:`gpal.benchmarks.speed_run`),
-and ``gpal bench compare-fit-modes`` judges whether fast may stand in for paper
-(:mod:`gpal.benchmarks.compare_fit_modes`). They measure; they never invent a number
-they did not measure.
+``gpal bench compare-fit-modes`` judges whether fast may stand in for paper
+(:mod:`gpal.benchmarks.compare_fit_modes`), and ``gpal bench gradient`` times the fast
+fit's closed-form gradient against autograd (:mod:`gpal.benchmarks.gradient`). They
+measure; they never invent a number they did not measure.
 """
 
 from __future__ import annotations
@@ -71,6 +72,16 @@ def cmd_bench_compare_fit_modes(args: argparse.Namespace) -> None:
     claims = tuple(args.claims) if args.claims else None
     verdict = run(index, args.out_dir, facts, args.min_settled, args.shadow, claims)
     print(verdict.line(), file=sys.stderr)
+
+
+def cmd_bench_gradient(args: argparse.Namespace) -> None:
+    """Time the fast fit's closed-form gradient against autograd; write the table."""
+    from gpal.benchmarks.gradient import SIZES, run
+
+    check_writable(args.out)
+    table = run(args.out, args.sizes or SIZES)
+    print(table.to_string(index=False))
+    print(f"bench gradient: {len(table)} sizes -> {args.out}", file=sys.stderr)
 
 
 def _add_grid(bench: Subcommands) -> None:
@@ -147,14 +158,36 @@ def _add_compare_fit_modes(bench: Subcommands) -> None:
     compare.set_defaults(func=cmd_bench_compare_fit_modes)
 
 
+def _add_gradient(bench: Subcommands) -> None:
+    gradient = bench.add_parser(
+        "gradient", help="the fast fit's closed-form gradient timed against torch autograd"
+    )
+    gradient.add_argument(
+        "--out",
+        type=Path,
+        default=Path("results/benchmarks/gradient.md"),
+        help="Markdown table to write (and its .csv beside it)",
+    )
+    gradient.add_argument(
+        "--sizes",
+        type=int,
+        nargs="+",
+        help="training-set sizes to time (default: the trials' sizes, "
+        "gpal.benchmarks.gradient.SIZES)",
+    )
+    gradient.set_defaults(func=cmd_bench_gradient)
+
+
 def add_bench(sub: Subcommands) -> None:
-    """`gpal bench grid | speed | compare-fit-modes`."""
+    """`gpal bench grid | speed | compare-fit-modes | gradient`."""
     bench = sub.add_parser(
         "bench",
         help="benchmarks: `gpal bench grid [-- SNAKEMAKE ARGS]` times the full pipeline, "
-        "`speed` the fit modes, `compare-fit-modes` judges fast against paper",
+        "`speed` the fit modes, `compare-fit-modes` judges fast against paper, `gradient` the "
+        "fast fit's gradient against autograd",
     )
     kinds = bench.add_subparsers(dest="kind", required=True, parser_class=Parser)
     _add_grid(kinds)
     _add_speed(kinds)
     _add_compare_fit_modes(kinds)
+    _add_gradient(kinds)

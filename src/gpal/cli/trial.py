@@ -16,7 +16,7 @@ from gpal.cli.common import Subcommands, check_writable, fail
 def _settings_from_json(text: str | None) -> dict[str, object]:
     """Trial settings given as JSON: n0, budget_fraction, budget_samples, base_seed,
     variance_stop, fit, and stop (a stopping rule) with stopping (the rules' parameters)."""
-    from gpal.gp import FitSettings
+    from gpal.gp.schedule import FitSettings
 
     if not text:
         return {}
@@ -123,7 +123,7 @@ class _ProgressLine:
 def cmd_trial(args: argparse.Namespace) -> None:
     import torch
 
-    from gpal.gp import FitSettings
+    from gpal.gp.schedule import FitSettings
     from gpal.settings import check_stopping_settings, check_trial_settings
     from gpal.simulate import TrialConfig, run_trial
 
