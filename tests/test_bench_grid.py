@@ -10,7 +10,7 @@ from pathlib import Path
 from workflow_runs import TINY, copy_workflow, snakemake_env
 
 from gpal.benchmarks.grid import readme_lines
-from gpal.report import replace_block
+from gpal.readme_blocks import replace_block
 
 
 def _repository(path: Path) -> Path:

@@ -25,7 +25,7 @@ from gpal.causes import (
 )
 from gpal.checks import NOT, Claim, Design, Results, explain, in_range, lowest
 from gpal.database import build_database
-from gpal.report import script_definitions
+from gpal.reproduction import script_definitions
 from gpal.simulate import TrialConfig, run_trial
 from gpal.storage import write_surface, write_trace
 

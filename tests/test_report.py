@@ -12,17 +12,10 @@ import pytest
 from workflow_runs import snakemake
 
 from gpal.causes import CAUSES
+from gpal.checks import NOT, NOT_RUN, PARTLY, REPRODUCED, range_verdict
 from gpal.cli import EXIT_USAGE
-from gpal.report import (
-    CLAIMS,
-    NOT,
-    NOT_RUN,
-    PARTLY,
-    REPRODUCED,
-    SURFACE_TITLES,
-    range_verdict,
-    update_readme,
-)
+from gpal.paper_claims import CLAIMS, SURFACE_TITLES
+from gpal.readme_blocks import update_readme
 
 pytestmark = pytest.mark.pipeline
 

@@ -340,7 +340,8 @@ def cmd_animate(args: argparse.Namespace) -> None:
 
 
 def cmd_report(args: argparse.Namespace) -> None:
-    from gpal.report import update_readme, write_report
+    from gpal.readme_blocks import update_readme
+    from gpal.report import write_report
 
     if args.update_readme:
         update_readme(Path(args.update_readme), Path(args.headline), args.block)
@@ -430,7 +431,7 @@ def cmd_query(args: argparse.Namespace) -> None:
 def cmd_bench_grid(args: argparse.Namespace) -> None:
     """Time a fresh clone's full pipeline run; write the record (and the README block)."""
     from gpal.benchmarks.grid import GridBenchError, readme_lines, run, write_record
-    from gpal.report import replace_block
+    from gpal.readme_blocks import replace_block
 
     out = Path(args.out)
     _check_writable(out)

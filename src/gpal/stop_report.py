@@ -16,7 +16,8 @@ import pandas as pd
 
 from gpal.database import connect_read_only
 from gpal.files import atomic_path, write_text
-from gpal.report import Part, markdown, run_facts
+from gpal.pages import Part, markdown
+from gpal.reproduction import run_facts
 from gpal.stop_evaluation import (
     CHOOSE,
     GOAL_EXCESS,

@@ -7,7 +7,7 @@
 --     (from it to the second-to-last model; the last value is excluded) stays within
 --     +-2 % of that tail's mean.
 -- Every combination with our own definitions is here too, so that a claim can be
--- recomputed under any of them (src/gpal/report.py, script_definitions): at the
+-- recomputed under any of them (src/gpal/reproduction.py, script_definitions): at the
 -- scripts' index our Euclidean distance (compat_distance_euclid) and our all-cell RMSE
 -- (compat_rmse_true); at OUR settle index (metrics.samples_to_converge) the squared-step
 -- distance (distance_sq_at_converge) and the unvisited-cell RMSE
