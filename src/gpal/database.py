@@ -38,6 +38,7 @@ import pyarrow as pa
 
 from gpal.files import atomic_path, commit, temporary_name, write_error, write_text
 from gpal.metrics import MIN_SETTLED, SurfaceFacts, metrics_table, trial_metrics
+from gpal.pages import markdown_table
 from gpal.settings import sample_budget
 from gpal.storage import (
     KEY_COLUMNS,
@@ -490,5 +491,5 @@ def export_summary(database: Path, out_dir: Path) -> list[Path]:
         write_text(html_path, html_table_page(frame, f"{name} table", EXPORTS[name][1]))
         written += [csv_path, html_path]
     md_path = out_dir / "summary.md"
-    write_text(md_path, frames["summary"].to_markdown(index=False, floatfmt=".4g") + "\n")
+    write_text(md_path, markdown_table(frames["summary"], ".4g") + "\n")
     return [*written, md_path]

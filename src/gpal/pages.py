@@ -33,15 +33,36 @@ def markdown(parts: Sequence[Part]) -> str:
         elif part.kind == "ul":
             lines += [*[f"- {item}" for item in part.value], ""]  # type: ignore[attr-defined]
         elif part.kind == "table":
-            lines += [_escaped(part.value).to_markdown(index=False, floatfmt=".3g"), ""]  # type: ignore[arg-type]
+            lines += [markdown_table(part.value), ""]  # type: ignore[arg-type]
         else:
             lines += [f"![{Path(str(part.value)).stem}]({part.value})", ""]
     return "\n".join(lines)
 
 
-def _escaped(frame: pd.DataFrame) -> pd.DataFrame:
-    """The table with every "|" in its text escaped, so that no cell splits in two."""
-    return frame.map(lambda v: v.replace("|", "\\|") if isinstance(v, str) else v)
+def markdown_table(
+    frame: pd.DataFrame, floatfmt: str = ".3g", *, compact: bool = False, empty: str = ""
+) -> str:
+    """``frame`` as a Markdown pipe table, without its index: the one table renderer of
+    gpal's pages. Every "|" in a cell is escaped (so no cell splits in two) and floats
+    are written with ``floatfmt``. By default the columns are padded to line up in the
+    raw text (pandas' ``to_markdown``); ``compact`` writes each cell as it is (the
+    benchmark pages, whose rows are read by tests). A frame without rows is ``empty``
+    if given, else a table of its header alone."""
+    if frame.empty and empty:
+        return empty
+    frame = frame.map(lambda v: v.replace("|", "\\|") if isinstance(v, str) else v)
+    if not compact:
+        return frame.to_markdown(index=False, floatfmt=floatfmt)
+
+    def cell(value: object) -> str:
+        return format(value, floatfmt) if isinstance(value, float) else str(value)
+
+    rows = [
+        [str(c) for c in frame.columns],
+        *([cell(v) for v in r] for r in frame.itertuples(False)),
+    ]
+    lines = ["| " + " | ".join(row) + " |" for row in rows]
+    return "\n".join([lines[0], "|" + "---|" * len(frame.columns), *lines[1:]])
 
 
 HTML_STYLE = """

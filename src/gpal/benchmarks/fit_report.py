@@ -11,30 +11,45 @@ import pandas as pd
 from gpal.benchmarks import fit_rule, shadow
 from gpal.benchmarks.fit_rule import METRICS, Cell, ChanceTest, SystematicTest, Verdict
 from gpal.benchmarks.old_rule import self_check_lines
+from gpal.pages import markdown_table
 
 
 def agreement_lines(paths: pd.DataFrame) -> list[str]:
     """The path-agreement table of the report, one row per (surface, horizon)."""
-    out = [
-        "",
-        "Path agreement (same seed in both modes): trials whose fast path is the paper path",
-        "throughout, and the sample at which the others part (median, range):",
-        "",
-        "| surface | horizon | trials | identical paths | parts at, median | parts at, range "
-        "| samples per trial |",
-        "|---|---|---|---|---|---|---|",
-    ]
+    rows = []
     for (surface, horizon), group in paths.groupby(["surface", "horizon"], sort=True):
         parted = group["parts_at"].dropna()
         if parted.empty:
             median, spread = "—", "—"
         else:
             median, spread = f"{parted.median():.0f}", f"{parted.min():.0f}-{parted.max():.0f}"
-        out.append(
-            f"| {surface} | {horizon} | {len(group)} | {group['parts_at'].isna().sum()} "
-            f"| {median} | {spread} | {group['samples'].max()} |"
+        rows.append(
+            (
+                surface,
+                horizon,
+                len(group),
+                group["parts_at"].isna().sum(),
+                median,
+                spread,
+                group["samples"].max(),
+            )
         )
-    return out
+    columns = [
+        "surface",
+        "horizon",
+        "trials",
+        "identical paths",
+        "parts at, median",
+        "parts at, range",
+        "samples per trial",
+    ]
+    return [
+        "",
+        "Path agreement (same seed in both modes): trials whose fast path is the paper path",
+        "throughout, and the sample at which the others part (median, range):",
+        "",
+        *markdown_table(pd.DataFrame(rows, columns=columns), compact=True).splitlines(),
+    ]
 
 
 def _fmt(value: float) -> str:
@@ -42,7 +57,7 @@ def _fmt(value: float) -> str:
 
 
 def _md(frame: pd.DataFrame) -> str:
-    return frame.to_markdown(index=False, floatfmt=".4g") if not frame.empty else "(none)"
+    return markdown_table(frame, ".4g", empty="(none)")
 
 
 def cells_table(cells: Sequence[Cell], tests: Sequence[SystematicTest]) -> pd.DataFrame:

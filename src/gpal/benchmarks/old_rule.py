@@ -17,6 +17,7 @@ import pandas as pd
 
 from gpal.benchmarks.fit_rule import METRICS
 from gpal.benchmarks.fit_traces import MODES
+from gpal.pages import markdown_table
 
 
 @dataclass(frozen=True)
@@ -102,16 +103,7 @@ def self_check_lines(check: pd.DataFrame) -> list[str]:
     """The self-check section of the report: false alarms per mode, and which."""
     if check.empty:
         return ["", f"Self-check of the rule: needs at least {2 * MIN_HALF} seeds per mode."]
-    out = [
-        "",
-        "Self-check of the rule (each mode against itself: median of the first half of the",
-        "seeds against the IQR of the second half; the same method on both sides, so every",
-        "'outside' is a false alarm of the rule at this seed count):",
-        "",
-        "| mode | candidate seeds | reference seeds | comparisons | outside | which (first "
-        f"{SHOWN}; all in fast_vs_paper_self_check.csv) |",
-        "|---|---|---|---|---|---|",
-    ]
+    rows = []
     for mode in [m for m in MODES if m in set(check["mode"])]:
         group = check[check["mode"] == mode]
         counted = group[group["status"] != "n/a"]
@@ -120,8 +112,29 @@ def self_check_lines(check: pd.DataFrame) -> list[str]:
         which = ", ".join(names[:SHOWN]) + (
             f" and {len(names) - SHOWN} more" * (len(names) > SHOWN)
         )
-        out.append(
-            f"| {mode} | {group['candidate_seeds'].iloc[0]} | {group['reference_seeds'].iloc[0]} "
-            f"| {len(counted)} | {len(failed)} | {which or '—'} |"
+        rows.append(
+            (
+                mode,
+                group["candidate_seeds"].iloc[0],
+                group["reference_seeds"].iloc[0],
+                len(counted),
+                len(failed),
+                which or "—",
+            )
         )
-    return out
+    columns = [
+        "mode",
+        "candidate seeds",
+        "reference seeds",
+        "comparisons",
+        "outside",
+        f"which (first {SHOWN}; all in fast_vs_paper_self_check.csv)",
+    ]
+    return [
+        "",
+        "Self-check of the rule (each mode against itself: median of the first half of the",
+        "seeds against the IQR of the second half; the same method on both sides, so every",
+        "'outside' is a false alarm of the rule at this seed count):",
+        "",
+        *markdown_table(pd.DataFrame(rows, columns=columns), compact=True).splitlines(),
+    ]
