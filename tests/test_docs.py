@@ -14,12 +14,15 @@ import tomllib
 import pytest
 from workflow_runs import REPO
 
+from gpal import storage
+
 #: The workspace's folders beside the repository (the specification, the paper, the data).
 OUTSIDE = re.compile(r"\.\./(shared|paper|spec)\b|ALGORITHM\.md")
 
 
 def _documents() -> list[str]:
-    paths = [REPO / "README.md", REPO / "data" / "README.md", *sorted(REPO.glob("docs/*.md"))]
+    paths = [REPO / "README.md", *(REPO / d / "README.md" for d in ("data", "results"))]
+    paths += sorted(REPO.glob("docs/*.md"))
     for pattern in ("src/**/*.py", "src/**/*.sql", "workflow/**/*.smk", "workflow/**/*.rst"):
         paths += sorted(REPO.glob(pattern))
     return [str(p.relative_to(REPO)) for p in paths]
@@ -45,3 +48,20 @@ def test_licence_file_matches_pyproject() -> None:
     licence = tomllib.loads((REPO / "pyproject.toml").read_text())["project"]["license"]
     assert licence == {"text": "MIT"}
     assert (REPO / "LICENSE").read_text().startswith("MIT License\n")
+
+
+def test_every_trace_column_is_described_in_schema_order() -> None:
+    assert list(storage.COLUMN_DOCS) == storage.TRACE_SCHEMA.names
+    assert all(text.strip() for text in storage.COLUMN_DOCS.values())
+
+
+def test_results_readme_lists_the_trace_columns_as_described_in_code() -> None:
+    text = (REPO / "results" / "README.md").read_text()
+    block = re.search(r"<!-- trace-columns:start -->\n(.*?)<!-- trace-columns:end -->", text, re.S)
+    assert block, "results/README.md has no trace-columns block"
+    listed = [line.removeprefix("- ") for line in block.group(1).splitlines()]
+    assert listed == storage.trace_column_lines(), (
+        "results/README.md's trace columns differ from gpal.storage.COLUMN_DOCS: rewrite the "
+        "block with gpal.readme_blocks.replace_block(Path('results/README.md'), "
+        "'trace-columns', gpal.storage.trace_column_lines())"
+    )

@@ -80,7 +80,7 @@ def headline(
     ]
 
 
-#: How the report says "converged" and "best trial" (docs/algorithm.md "Metrics").
+#: How the report says "converged" (docs/algorithm.md "Metrics").
 CONVERGED_TEXT = (
     "A trial *converged* when its global RMSE against the truth settled: from some model "
     "on, every later model's RMSE stays within a band of 2 % of (e0 - ef) around the final "
@@ -101,11 +101,6 @@ CAUSE_TEXT = (
     "a rate of yes/no outcomes), so with the paper's 2 and 6 trials the claim cannot be "
     "told apart from ours; *unexplained*, none of these (the evidence says what was "
     "checked). No verdict is changed by its cause."
-)
-BEST_TRIAL_TEXT = (
-    "The *best trial* of a strategy on a surface (example figures, animations) is a "
-    "converged one if any converged, with the lowest RMSE upon convergence (else the "
-    "lowest final RMSE), ties broken by the smaller horizon, then the smaller seed."
 )
 
 
