@@ -18,7 +18,10 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import duckdb
+import numpy as np
 import pytest
+from rasterio.transform import Affine
+from rasters import write_geotiff
 from workflow_runs import run_gpal
 
 import gpal.database
@@ -65,7 +68,8 @@ def _fill(disk: Path) -> None:
 
 
 def _inputs(good_trace: Path) -> dict[str, Path]:
-    """The files the writing commands read: a trace, its surface, a database, a raw file."""
+    """The files the writing commands read: a trace, its surface, a database, a raw file,
+    a raw elevation raster."""
     root = good_trace.parent.parent
     surface = root / "surfaces" / "tiny.parquet"
     database = root / "inputs" / "gpal.duckdb"
@@ -73,7 +77,19 @@ def _inputs(good_trace: Path) -> dict[str, Path]:
     mirror = root / "mirror"
     mirror.mkdir()
     (mirror / "fake.tif").write_bytes(FAKE_RAW)
-    return {"trace": good_trace, "surface": surface, "database": database, "mirror": mirror}
+    elevation = write_geotiff(
+        root / "raw_dem.tif",
+        np.arange(64.0).reshape(8, 8),
+        Affine(240.0, 0.0, 0.0, 0.0, -240.0, 0.0),
+        "+proj=stere +lat_0=-90 +lon_0=0 +R=1737400 +units=m +no_defs",
+    )
+    return {
+        "trace": good_trace,
+        "surface": surface,
+        "database": database,
+        "mirror": mirror,
+        "elevation": elevation,
+    }
 
 
 #: command name -> (output file name, gpal arguments given the inputs and the output)
@@ -103,6 +119,10 @@ COMMANDS: dict[str, tuple[str, Callable[[dict[str, Path], Path], list[str]]]] = 
     "plot": (
         "surfaces.png",
         lambda i, out: ["plot", "surfaces", "--database", str(i["database"]), "--out", str(out)],
+    ),
+    "derive-dem": (
+        "dem.tif",
+        lambda i, out: ["derive-dem", "--source", str(i["elevation"]), "--out", str(out)],
     ),
     "obtain-raw": (
         "fake.tif",

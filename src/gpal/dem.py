@@ -23,8 +23,9 @@ failure leaves nothing behind.
 
 from __future__ import annotations
 
+import errno
 import os
-import tempfile
+import shutil
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
@@ -33,9 +34,10 @@ from typing import Literal
 import numpy as np
 import rasterio
 from rasterio.crs import CRS
-from rasterio.errors import CRSError, NotGeoreferencedWarning
+from rasterio.errors import CRSError, NotGeoreferencedWarning, RasterioError
 from rasterio.transform import Affine
 
+from gpal.files import atomic_path
 from gpal.lunar import _READ_ERRORS, RasterError, _has_geotransform, _one_line, _require_file
 
 Encoding = Literal["band", "red_green"]
@@ -191,11 +193,7 @@ def _apply_window(
 def _write_atomic(
     out: Path, metres: np.ndarray, transform: Affine, crs: CRS, source_name: str
 ) -> None:
-    """Write the GeoTIFF beside ``out`` under a temporary name, then rename it."""
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp_name = tempfile.mkstemp(prefix=f".{out.name}.", suffix=".tif", dir=out.parent)
-    os.close(fd)
-    tmp = Path(tmp_name)
+    """Write the GeoTIFF ``out`` atomically (:func:`gpal.files.atomic_path`)."""
     profile = {
         "driver": "GTiff",
         "height": metres.shape[0],
@@ -210,10 +208,23 @@ def _write_atomic(
         "blockysize": 256,
         "compress": "deflate",
     }
-    try:
+    with atomic_path(out, suffix=".tif") as tmp:
         with rasterio.open(tmp, "w", **profile) as ds:
             ds.write(metres, 1)
             ds.update_tags(units="m", source=source_name)
-        os.replace(tmp, out)
-    finally:
-        tmp.unlink(missing_ok=True)
+        _check_written(tmp, metres)
+
+
+def _check_written(tmp: Path, metres: np.ndarray) -> None:
+    """Raise an :class:`OSError` unless ``tmp`` reads back as ``metres``: GDAL reports a
+    failed write (a full disk) only as a message and leaves a short file behind."""
+    try:
+        with rasterio.open(tmp) as ds:
+            same = np.array_equal(ds.read(1), metres, equal_nan=True)
+    except RasterioError:
+        same = False
+    if same:
+        return
+    if shutil.disk_usage(tmp.parent).free == 0:
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+    raise OSError(errno.EIO, "the written GeoTIFF does not read back")
