@@ -382,3 +382,19 @@ def explain(
         for design in (*claim.designs, *designs)
     ]
     return find_cause(redefined, alternatives, claim.check.statistic(results), checked)
+
+
+def verdict_row(outcome: Outcome, explain_miss: Callable[[], Cause]) -> dict[str, str]:
+    """A checked claim's table cells: ours, verdict and reason, and for a claim not
+    reproduced the cause and evidence that ``explain_miss`` finds (else empty)."""
+    cause, evidence = "", ""
+    if outcome.verdict in (PARTLY, NOT):
+        found = explain_miss()
+        cause, evidence = found.kind, found.evidence
+    return {
+        "ours": outcome.ours,
+        "verdict": outcome.verdict,
+        "reason": outcome.reason,
+        "cause": cause,
+        "evidence": evidence,
+    }

@@ -21,6 +21,7 @@ from __future__ import annotations
 import os
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
+from functools import partial
 from pathlib import Path
 
 import duckdb
@@ -43,6 +44,7 @@ from gpal.checks import (
     Results,
     explain,
     share_verdict,
+    verdict_row,
 )
 from gpal.database import connect_read_only, horizon_key
 from gpal.files import atomic_path, write_text
@@ -299,22 +301,8 @@ def evaluate(results: Results) -> pd.DataFrame:
     """One row per finding: ours, verdict, and for a miss its cause and evidence."""
     rows = []
     for claim in FINDINGS:
-        outcome = claim.check(results)
-        cause, evidence = "", ""
-        if outcome.verdict in (PARTLY, NOT):
-            found = explain(claim, results, SQUARED_STEP)
-            cause, evidence = found.kind, found.evidence
-        rows.append(
-            {
-                "finding": claim.text,
-                "paper": claim.paper,
-                "ours": outcome.ours,
-                "verdict": outcome.verdict,
-                "reason": outcome.reason,
-                "cause": cause,
-                "evidence": evidence,
-            }
-        )
+        verdict = verdict_row(claim.check(results), partial(explain, claim, results, SQUARED_STEP))
+        rows.append({"finding": claim.text, "paper": claim.paper, **verdict})
     return pd.DataFrame(rows, columns=FINDING_COLUMNS)
 
 

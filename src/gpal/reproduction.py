@@ -13,11 +13,12 @@ from __future__ import annotations
 
 import itertools
 from collections.abc import Callable
+from functools import partial
 
 import duckdb
 import pandas as pd
 
-from gpal.checks import NOT, PARTLY, Config, Definitions, Design, Results, explain
+from gpal.checks import Config, Definitions, Design, Results, explain, verdict_row
 from gpal.database import DatabaseError
 from gpal.paper_claims import CLAIMS, DISTANCE, RMSE, SAMPLES
 
@@ -114,29 +115,11 @@ def evaluate(con: duckdb.DuckDBPyConnection, label: Callable[[Config], str]) -> 
     for claim in CLAIMS:
         if claim.surface != "all" and not results.has(claim.surface):
             continue
-        outcome = claim.check(results)
-        cause, evidence = "", ""
-        if outcome.verdict in (PARTLY, NOT):
-            found = explain(
-                claim,
-                results,
-                definitions,
-                twin_designs(claim.surface, results),
-                facts.get(claim.surface, ""),
-            )
-            cause, evidence = found.kind, found.evidence
-        rows.append(
-            {
-                "surface": claim.surface,
-                "claim": claim.text,
-                "paper": claim.paper,
-                "ours": outcome.ours,
-                "verdict": outcome.verdict,
-                "reason": outcome.reason,
-                "cause": cause,
-                "evidence": evidence,
-            }
-        )
+        designs = twin_designs(claim.surface, results)
+        checked = facts.get(claim.surface, "")
+        why = partial(explain, claim, results, definitions, designs, checked)
+        verdict = verdict_row(claim.check(results), why)
+        rows.append({"surface": claim.surface, "claim": claim.text, "paper": claim.paper} | verdict)
     return pd.DataFrame(rows, columns=CLAIM_COLUMNS)
 
 
