@@ -11,6 +11,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 
 
@@ -45,9 +46,9 @@ def markdown_table(
     """``frame`` as a Markdown pipe table, without its index: the one table renderer of
     gpal's pages. Every "|" in a cell is escaped (so no cell splits in two) and floats
     are written with ``floatfmt``. By default the columns are padded to line up in the
-    raw text (pandas' ``to_markdown``); ``compact`` writes each cell as it is (the
-    benchmark pages, whose rows are read by tests). A frame without rows is ``empty``
-    if given, else a table of its header alone."""
+    raw text (pandas' ``to_markdown``); ``compact`` writes each cell as it is, a missing
+    number as "—" (the benchmark pages, whose rows are read by tests). A frame without
+    rows is ``empty`` if given, else a table of its header alone."""
     if frame.empty and empty:
         return empty
     frame = frame.map(lambda v: v.replace("|", "\\|") if isinstance(v, str) else v)
@@ -55,7 +56,9 @@ def markdown_table(
         return frame.to_markdown(index=False, floatfmt=floatfmt)
 
     def cell(value: object) -> str:
-        return format(value, floatfmt) if isinstance(value, float) else str(value)
+        if isinstance(value, float | np.floating):
+            return format(value, floatfmt) if np.isfinite(value) else "—"
+        return str(value)
 
     rows = [
         [str(c) for c in frame.columns],

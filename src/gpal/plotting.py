@@ -72,12 +72,15 @@ def label_map_axes(ax: plt.Axes, units: str = "km") -> None:
     ax.set_ylabel(f"x2 ({units})")
 
 
-def save_figure(fig: plt.Figure, out: Path) -> None:
-    """Save ``fig`` atomically (a killed or full-disk save leaves the old figure)."""
+def save_figure(
+    fig: plt.Figure, out: Path, dpi: int = 110, bbox_inches: str | None = "tight"
+) -> None:
+    """Save ``fig`` atomically (a killed or full-disk save leaves the old figure), then
+    close it; ``bbox_inches=None`` keeps the figure's own size."""
     out = Path(out)
     try:
         with atomic_path(out, suffix=f".tmp{out.suffix}") as tmp:
-            fig.savefig(tmp, dpi=110, bbox_inches="tight")
+            fig.savefig(tmp, dpi=dpi, bbox_inches=bbox_inches)
     finally:
         plt.close(fig)
 

@@ -92,5 +92,4 @@ def plot_step_times(trace: pd.DataFrame, path: Path) -> None:
     ax.legend(lines[0] + more[0], lines[1] + more[1], loc="upper left", fontsize=8)
     ax.set_title(f"{frame['surface'].iloc[0]} gpal h={frame['horizon'].iloc[0]}: fast mode")
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    save_figure(fig, path, dpi=120, bbox_inches=None)

@@ -4,10 +4,10 @@ table (the numbers come from :mod:`gpal.benchmarks.speed_analysis`)."""
 
 from __future__ import annotations
 
-import numpy as np
 import pandas as pd
 
 from gpal.benchmarks.speed_analysis import TrialRun
+from gpal.pages import markdown_table
 
 
 def grid_lines(grid: dict[str, object] | None) -> list[str]:
@@ -78,7 +78,7 @@ def markdown(report: dict, table: pd.DataFrame) -> str:
         "",
         "![time per step](speed_townsend_steps.png)",
         "",
-        markdown_table(table),
+        markdown_table(table, compact=True),
         "",
     ]
     return "\n".join(out)
@@ -112,16 +112,3 @@ def startup_lines(report: dict) -> list[str]:
     out += [f"| {package} | {seconds:.3f} |" for package, seconds in named]
     out.append(f"| {len(imports) - len(named)} other packages | {rest:.3f} |")
     return out
-
-
-def markdown_table(table: pd.DataFrame) -> str:
-    """A DataFrame as a Markdown table, numbers to 3 significant digits."""
-
-    def cell(value: object) -> str:
-        if isinstance(value, float | np.floating):
-            return "—" if not np.isfinite(value) else f"{value:.3g}"
-        return str(value)
-
-    lines = ["| " + " | ".join(table.columns) + " |", "|" + "---|" * len(table.columns)]
-    lines += ["| " + " | ".join(cell(v) for v in row) + " |" for row in table.to_numpy(object)]
-    return "\n".join(lines)

@@ -55,6 +55,7 @@ from gpal.benchmarks.speed_analysis import (
     targets,
 )
 from gpal.benchmarks.speed_report import markdown
+from gpal.files import write_text
 
 #: fast-mode settings that refit at every sample: ``dense_until`` beyond any budget
 EVERY_STEP = {"fit": {"dense_until": 10**9}}
@@ -182,6 +183,6 @@ def run(out_dir: Path, grid_seconds: Path | None, seed: int = 0) -> dict:
             "imports": imports,
         }
     )
-    (out_dir / "speed.json").write_text(json.dumps(report, indent=2, default=float) + "\n")
-    (out_dir / "speed.md").write_text(markdown(report, table))
+    write_text(out_dir / "speed.json", json.dumps(report, indent=2, default=float) + "\n")
+    write_text(out_dir / "speed.md", markdown(report, table))
     return report
