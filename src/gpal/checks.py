@@ -14,6 +14,10 @@ a bootstrap interval is taken of. Verdict rules, the same for every claim:
 A :class:`Results` can be re-read under other definitions (:meth:`Results.redefined`)
 or with one surface's trials standing in for another's (:meth:`Results.with_twin`), so
 the same check measures what a published definition or design would have given.
+
+The module is longer than most (about 400 lines) because the check builders share the
+one :class:`Results` reader and the verdict rules above: split, each piece would
+import all the others.
 """
 
 from __future__ import annotations
@@ -382,3 +386,19 @@ def explain(
         for design in (*claim.designs, *designs)
     ]
     return find_cause(redefined, alternatives, claim.check.statistic(results), checked)
+
+
+def verdict_row(outcome: Outcome, explain_miss: Callable[[], Cause]) -> dict[str, str]:
+    """A checked claim's table cells: ours, verdict and reason, and for a claim not
+    reproduced the cause and evidence that ``explain_miss`` finds (else empty)."""
+    cause, evidence = "", ""
+    if outcome.verdict in (PARTLY, NOT):
+        found = explain_miss()
+        cause, evidence = found.kind, found.evidence
+    return {
+        "ours": outcome.ours,
+        "verdict": outcome.verdict,
+        "reason": outcome.reason,
+        "cause": cause,
+        "evidence": evidence,
+    }

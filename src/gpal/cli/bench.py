@@ -20,7 +20,7 @@ from gpal.cli.common import Parser, Subcommands, check_writable, fail
 def cmd_bench_grid(args: argparse.Namespace) -> None:
     """Time a fresh clone's full pipeline run; write the record (and the README block)."""
     from gpal.benchmarks.grid import GridBenchError, readme_lines, run, write_record
-    from gpal.report import replace_block
+    from gpal.readme_blocks import replace_block
 
     out = Path(args.out)
     check_writable(out)

@@ -80,7 +80,8 @@ def cmd_animate(args: argparse.Namespace) -> None:
 
 
 def cmd_report(args: argparse.Namespace) -> None:
-    from gpal.report import update_readme, write_report
+    from gpal.readme_blocks import update_readme
+    from gpal.report import write_report
 
     if args.update_readme:
         update_readme(Path(args.update_readme), Path(args.headline), args.block)
