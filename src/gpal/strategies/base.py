@@ -82,7 +82,6 @@ class StrategyInfo:
     name: str
     factory: Callable[[Grid, Horizon], Strategy]
     horizons: tuple[str, ...]  # canonical texts: "1", "10", "global"
-    doc: str
 
     @property
     def allows_global(self) -> bool:
@@ -112,7 +111,7 @@ def register(name: str, horizons: Sequence[str]) -> Callable[[type], type]:
         if name in REGISTRY:
             raise StrategyError(f"strategy {name!r} is registered twice; pick another name")
         cls.name = name
-        REGISTRY[name] = StrategyInfo(name, cls, declared, cls.__doc__ or "")
+        REGISTRY[name] = StrategyInfo(name, cls, declared)
         return cls
 
     return decorate
@@ -171,7 +170,3 @@ def get_info(strategy: str) -> StrategyInfo:
 
 def make_strategy(strategy: str, grid: Grid, horizon: Horizon) -> Strategy:
     return get_info(strategy).factory(grid, horizon)
-
-
-def horizon_label(horizon: Horizon) -> str:
-    return "global" if horizon is None else str(horizon)
