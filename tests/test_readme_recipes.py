@@ -16,13 +16,14 @@ from workflow_runs import REPO
 
 from gpal.database import build_database
 
-README = (REPO / "README.md").read_text()
+#: The README and the troubleshooting page it links to, where the recipes are written.
+DOCS = (REPO / "README.md").read_text() + (REPO / "docs" / "troubleshooting.md").read_text()
 
 
 def _block_after(marker: str) -> str:
-    """The first fenced code block after ``marker`` in the README."""
-    assert marker in README, marker
-    found = re.search(r"```[a-z]*\n(.*?)```", README.split(marker, 1)[1], re.S)
+    """The first fenced code block after ``marker`` in the README or its troubleshooting page."""
+    assert marker in DOCS, marker
+    found = re.search(r"```[a-z]*\n(.*?)```", DOCS.split(marker, 1)[1], re.S)
     assert found, marker
     return found.group(1)
 
