@@ -347,6 +347,37 @@ ORDER BY strategy, horizon
 """
 
 
+def _curves_by_config(
+    curves: pd.DataFrame,
+    y: str,
+    label: Callable[[str, str], str],
+    xlabels: tuple[str, str],
+    ylabel: str,
+) -> tuple[plt.Figure, np.ndarray]:
+    """Two log-scale panels, ``y`` against samples and against distance, one line per
+    strategy x horizon of ``curves``: colour is the strategy, line style the horizon
+    (numeric order), and a curve of fewer than 3 points is drawn with markers."""
+    horizons = sorted({str(h) for h in curves.horizon}, key=horizon_key)
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4.5), layout="constrained")
+    for strategy, horizon in _ordered_configs(curves):
+        group = curves[(curves.strategy == strategy) & (curves.horizon == horizon)]
+        style = dict(
+            color=strategy_colour(strategy),
+            linestyle=HORIZON_STYLES[horizons.index(str(horizon)) % len(HORIZON_STYLES)],
+            lw=1.3,
+            marker="o" if len(group) < 3 else None,  # a curve of one model is a point
+            ms=4,
+            label=label(strategy, str(horizon)),
+        )
+        axes[0].plot(group.samples, group[y], **style)
+        axes[1].plot(group.distance, group[y], **style)
+    for ax, xlabel in zip(axes, xlabels, strict=True):
+        ax.set_yscale("log")
+        ax.set_xlabel(xlabel)
+        ax.set_ylabel(ylabel)
+    return fig, axes
+
+
 def plot_learning_curves(con: duckdb.DuckDBPyConnection, surface: str, out: Path) -> None:
     """Median global RMSE over seeds vs samples and vs distance, per strategy x horizon.
 
@@ -356,24 +387,13 @@ def plot_learning_curves(con: duckdb.DuckDBPyConnection, surface: str, out: Path
     curves = con.execute(LEARNING_CURVES_SQL, [surface]).df()
     missing = con.execute(NO_MODEL_SQL, [surface]).df()
     field, unit = field_of(con, surface)
-    horizons = sorted({str(h) for h in curves.horizon}, key=horizon_key)
-    fig, axes = plt.subplots(1, 2, figsize=(12, 4.5), layout="constrained")
-    for strategy, horizon in _ordered_configs(curves):
-        group = curves[(curves.strategy == strategy) & (curves.horizon == horizon)]
-        style = dict(
-            color=strategy_colour(strategy),
-            linestyle=HORIZON_STYLES[horizons.index(horizon) % len(HORIZON_STYLES)],
-            lw=1.3,
-            marker="o" if len(group) < 3 else None,  # a curve of one model is a point
-            ms=4,
-            label=f"{strategy} {horizon}",
-        )
-        axes[0].plot(group.samples, group.rmse, **style)
-        axes[1].plot(group.distance, group.rmse, **style)
-    for ax, xlabel in zip(axes, ("samples", "median distance travelled (km)"), strict=True):
-        ax.set_yscale("log")
-        ax.set_xlabel(xlabel)
-        ax.set_ylabel(f"median global RMSE{_unit(unit)}")
+    fig, axes = _curves_by_config(
+        curves,
+        "rmse",
+        lambda strategy, horizon: f"{strategy} {horizon}",
+        ("samples", "median distance travelled (km)"),
+        f"median global RMSE{_unit(unit)}",
+    )
     if len(curves):
         axes[1].legend(fontsize=7, ncol=2, title="strategy, horizon (cells)", title_fontsize=7)
     add_note(
@@ -410,23 +430,14 @@ def plot_mean_nrmse_curves(
     ``label`` (the follow-up's Figs. 6-7). Colour is the strategy, line style the horizon."""
     curves = con.execute(MEAN_CURVES_SQL, [surface]).df()
     units = con.execute("SELECT units FROM surfaces WHERE surface = ?", [surface]).fetchone()
-    horizons = sorted({str(h) for h in curves.horizon}, key=horizon_key)
-    fig, axes = plt.subplots(1, 2, figsize=(12, 4.5), layout="constrained")
-    for strategy, horizon in _ordered_configs(curves):
-        group = curves[(curves.strategy == strategy) & (curves.horizon == horizon)]
-        style = dict(
-            color=strategy_colour(strategy),
-            linestyle=HORIZON_STYLES[horizons.index(str(horizon)) % len(HORIZON_STYLES)],
-            lw=1.3,
-            label=label((strategy, str(horizon))),
-        )
-        axes[0].plot(group.samples, group.nrmse, **style)
-        axes[1].plot(group.distance, group.nrmse, **style)
     unit = units[0] if units else "km"
-    for ax, xlabel in zip(axes, ("samples", f"mean distance travelled ({unit})"), strict=True):
-        ax.set_yscale("log")
-        ax.set_xlabel(xlabel)
-        ax.set_ylabel("mean NRMSE (RMSE / truth range)")
+    fig, axes = _curves_by_config(
+        curves,
+        "nrmse",
+        lambda strategy, horizon: label((strategy, horizon)),
+        ("samples", f"mean distance travelled ({unit})"),
+        "mean NRMSE (RMSE / truth range)",
+    )
     if len(curves):
         axes[1].legend(fontsize=7, ncol=2, title="policy", title_fontsize=7)
     fig.suptitle(f"{surface}: mean NRMSE over seeds")

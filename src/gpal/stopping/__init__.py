@@ -7,9 +7,7 @@ configured by the ``stopping.rules`` section of the config.
 
 from __future__ import annotations
 
-import importlib
-import pkgutil
-
+from gpal.discovery import import_modules
 from gpal.stopping.base import (
     OTHER_COLUMNS,
     RULES,
@@ -31,14 +29,7 @@ from gpal.stopping.base import (
 _INFRASTRUCTURE = {"base"}
 
 
-def _discover() -> None:
-    """Import every rule module of this package."""
-    for module in pkgutil.iter_modules(__path__):
-        if module.name not in _INFRASTRUCTURE:
-            importlib.import_module(f"{__name__}.{module.name}")
-
-
-_discover()
+import_modules(__name__, __path__, skip=_INFRASTRUCTURE)  # each registers itself
 
 __all__ = [
     "OTHER_COLUMNS",

@@ -7,9 +7,7 @@ plugin file (:func:`load_plugin`, ``gpal trial --plugin FILE``).
 
 from __future__ import annotations
 
-import importlib
-import pkgutil
-
+from gpal.discovery import import_modules
 from gpal.strategies.base import (
     REGISTRY,
     Horizon,
@@ -36,14 +34,7 @@ from gpal.strategies.science import (
 _INFRASTRUCTURE = {"base", "blind", "plugins", "science"}
 
 
-def _discover() -> None:
-    """Import every strategy module of this package."""
-    for module in pkgutil.iter_modules(__path__):
-        if module.name not in _INFRASTRUCTURE:
-            importlib.import_module(f"{__name__}.{module.name}")
-
-
-_discover()
+import_modules(__name__, __path__, skip=_INFRASTRUCTURE)  # each registers itself
 
 __all__ = [
     "REGISTRY",
