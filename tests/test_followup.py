@@ -14,14 +14,13 @@ from workflow_runs import copy_workflow, snakemake
 from gpal.causes import CAUSES, DEFINITION, DESIGN, SPREAD
 from gpal.checks import NOT, NOT_RUN, PARTLY, REPRODUCED, Results
 from gpal.database import build_database
-from gpal.followup import (
+from gpal.followup import FINDING_COLUMNS, evaluate
+from gpal.followup_claims import (
     CONVENTIONAL,
-    FINDING_COLUMNS,
     FINDINGS,
     METRICS,
     NORMALIZED,
     POLICIES,
-    evaluate,
     extreme,
     label,
     ratio_to_conventional,

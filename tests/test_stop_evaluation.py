@@ -15,12 +15,10 @@ from gpal.stop_evaluation import (
     Trial,
     candidate_settings,
     evaluate,
-    goal_reached,
-    goal_table,
     outcome,
     split_seeds,
-    summarise,
 )
+from gpal.stop_summary import goal_reached, goal_table, summarise
 from gpal.stopping import RULES, TruthFreeTrace
 
 ROWS = 60

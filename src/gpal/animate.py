@@ -35,18 +35,11 @@ import pandas as pd
 import torch
 from matplotlib.animation import PillowWriter
 
+from gpal.figures import axis_unit, field_of, label_map_axes, map_image, strategy_colour
 from gpal.files import atomic_path, write_text
 from gpal.gp.model import DTYPE, new_model
 from gpal.gp.posterior import GridPosterior
-from gpal.plotting import (
-    _image,
-    _unit,
-    example_trial,
-    field_of,
-    label_map_axes,
-    strategy_colour,
-    trial_rows,
-)
+from gpal.plotting import example_trial, trial_rows
 
 HYPERPARAMETERS = ("constant", "outputscale", "lengthscale1", "lengthscale2", "noise")
 MAX_FRAMES = 120
@@ -170,7 +163,7 @@ def _draw(trace, cells, frames, keys, field_unit):
     mean, c) posterior variance (fixed colour scales), d) RMSE against the samples."""
     surface, strategy, horizon, seed = keys
     field, unit = field_unit
-    truth, extent = _image(cells, "truth")
+    truth, extent = map_image(cells, "truth")
     lo, hi = float(np.nanmin(cells.truth)), float(np.nanmax(cells.truth))
     var_max = max([float(np.nanmax(f.variance)) for f in frames if f.variance is not None] or [1])
     fig, axes = plt.subplots(2, 2, figsize=(9.5, 8), layout="constrained")
@@ -178,8 +171,8 @@ def _draw(trace, cells, frames, keys, field_unit):
     titles = {"truth": "a) path over the truth", "mean": "b) posterior mean",
               "variance": "c) posterior variance"}  # fmt: skip
     bars = {
-        "truth": f"truth: {field}{_unit(unit)}",
-        "mean": f"posterior mean{_unit(unit)}",
+        "truth": f"truth: {field}{axis_unit(unit)}",
+        "mean": f"posterior mean{axis_unit(unit)}",
         "variance": "posterior variance" + ("" if unit == "dimensionless" else f" ({unit})²"),
     }
     for ax, key, limits, cmap in (
@@ -206,7 +199,7 @@ def _draw(trace, cells, frames, keys, field_unit):
         ax.set_yscale("log")
         ax.set_ylim(finite.min() * 0.8, finite.max() * 1.25)
     ax.set_xlabel("samples")
-    ax.set_ylabel(f"global RMSE against the truth{_unit(unit)}")
+    ax.set_ylabel(f"global RMSE against the truth{axis_unit(unit)}")
     ax.set_title("d) RMSE vs samples", fontsize=10)
     status = fig.suptitle("")
     empty = np.full_like(truth, np.nan)
@@ -219,7 +212,9 @@ def _draw(trace, cells, frames, keys, field_unit):
             path.set_data(upto.x1, upto.x2)
             dot.set_data(upto.x1.iloc[-1:], upto.x2.iloc[-1:])
         for key, values in (("mean", frame.mean), ("variance", frame.variance)):
-            images[key].set_data(empty if values is None else _image(mask.assign(v=values), "v")[0])
+            images[key].set_data(
+                empty if values is None else map_image(mask.assign(v=values), "v")[0]
+            )
         curve.set_data(n[: frame.step + 1], rmse[: frame.step + 1])
         phase = " (initial walk: no model yet)" if frame.mean is None else ""
         status.set_text(

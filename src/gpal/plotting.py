@@ -1,44 +1,31 @@
-"""Figures from the results database only (never from trace files directly).
+"""The reproduction's figures, from the results database only: the surfaces (paper
+Fig. 3), each strategy's best trial (its Fig. 8 layout), the learning curves and the
+boxplots of convergence.
 
-Each function takes an open read-only DuckDB connection and writes one PNG. Every
-figure follows the same conventions, so figures can be read side by side:
-
-- every axis is labelled with its unit (coordinates and distances in km, the mapped
-  field in the unit of the ``surfaces`` table's ``field_unit``), every colour bar too;
-- each strategy has one colour in every figure (:func:`strategy_colour`), and horizons
-  run in numeric order with ``global`` last (:func:`gpal.database.horizon_key`);
-- a configuration of the run that has no curve or no box is named in a note under the
-  figure, with the reason (no converged trial, or no GP model in the whole trial).
+Each function takes an open read-only DuckDB connection and writes one PNG, with the
+conventions of :mod:`gpal.figures`.
 """
 
 from __future__ import annotations
 
-import zlib
-from collections.abc import Callable
 from pathlib import Path
 
 import duckdb
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
-from gpal.database import horizon_key
-from gpal.files import atomic_path
-
-#: The built-in strategies' colours (tab10); any other strategy gets one of the rest,
-#: chosen from its name, so it is the same in every figure and every run.
-STRATEGY_COLOURS = {
-    "spiral": "tab:blue",
-    "boustrophedon": "tab:orange",
-    "gpal": "tab:green",
-    "gpal_jump": "tab:red",
-}
-SPARE_COLOURS = ("tab:purple", "tab:brown", "tab:pink", "tab:olive", "tab:cyan", "tab:gray")
-#: Line styles by horizon rank (numeric order), for the learning curves.
-HORIZON_STYLES = ("-", "--", ":", "-.", (0, (5, 1, 1, 1)), (0, (1, 3)))
+from gpal.figures import (
+    add_note,
+    axis_unit,
+    curves_by_config,
+    field_of,
+    label_map_axes,
+    map_image,
+    ordered_configs,
+    plt,
+    save_figure,
+    strategy_colour,
+)
 
 #: (column, panel title, axis label, unit); None: the unit of the surface's field.
 BOX_METRICS = (
@@ -46,64 +33,6 @@ BOX_METRICS = (
     ("distance_to_converge", "distance until convergence", "distance travelled", "km"),
     ("rmse_at_converge", "RMSE upon convergence", "RMSE against the truth", None),
 )
-
-
-def strategy_colour(strategy: str) -> str:
-    """The strategy's colour in every figure."""
-    if strategy in STRATEGY_COLOURS:
-        return STRATEGY_COLOURS[strategy]
-    return SPARE_COLOURS[zlib.crc32(strategy.encode()) % len(SPARE_COLOURS)]
-
-
-def _image(cells: pd.DataFrame, column: str) -> tuple[np.ndarray, list[float]]:
-    """A (n2, n1) image of ``column`` for imshow with x1 across and x2 up."""
-    x1, x2 = np.unique(cells["x1"]), np.unique(cells["x2"])
-    grid = np.full((len(x1), len(x2)), np.nan)
-    i1 = np.searchsorted(x1, cells["x1"])
-    i2 = np.searchsorted(x2, cells["x2"])
-    grid[i1, i2] = cells[column]
-    half = (x1[1] - x1[0]) / 2 if len(x1) > 1 else 0.5
-    return grid.T, [x1[0] - half, x1[-1] + half, x2[0] - half, x2[-1] + half]
-
-
-def label_map_axes(ax: plt.Axes, units: str = "km") -> None:
-    """Label a map panel's axes with the grid coordinates and their unit."""
-    ax.set_xlabel(f"x1 ({units})")
-    ax.set_ylabel(f"x2 ({units})")
-
-
-def save_figure(
-    fig: plt.Figure, out: Path, dpi: int = 110, bbox_inches: str | None = "tight"
-) -> None:
-    """Save ``fig`` atomically (a killed or full-disk save leaves the old figure), then
-    close it; ``bbox_inches=None`` keeps the figure's own size."""
-    out = Path(out)
-    try:
-        with atomic_path(out, suffix=f".tmp{out.suffix}") as tmp:
-            fig.savefig(tmp, dpi=dpi, bbox_inches=bbox_inches)
-    finally:
-        plt.close(fig)
-
-
-def field_of(con: duckdb.DuckDBPyConnection, surface: str) -> tuple[str, str]:
-    """The surface's field name and unit (``surfaces.field``, ``surfaces.field_unit``)."""
-    row = con.execute("SELECT field, field_unit FROM surfaces WHERE surface = ?", [surface])
-    found = row.fetchone()
-    return (str(found[0]), str(found[1])) if found else ("field", "field units")
-
-
-def _unit(unit: str) -> str:
-    """A unit for an axis label: '' for a dimensionless quantity, else ' (unit)'."""
-    return "" if unit == "dimensionless" else f" ({unit})"
-
-
-def add_note(fig: plt.Figure, lines: list[str]) -> None:
-    """Write ``lines`` under everything the figure holds: what is missing and why."""
-    if not lines:
-        return
-    renderer = fig.canvas.get_renderer()
-    bottom = fig.get_tightbbox(renderer).y0 / fig.get_figheight()  # inches -> fraction
-    fig.text(0.01, bottom - 0.02, "\n".join(lines), ha="left", va="top", fontsize=8)
 
 
 def plot_surfaces(con: duckdb.DuckDBPyConnection, out: Path) -> None:
@@ -135,7 +64,7 @@ def plot_surfaces(con: duckdb.DuckDBPyConnection, out: Path) -> None:
         nrows, ncols, figsize=(4.6 * ncols, 3.8 * nrows), squeeze=False, layout="constrained"
     )
     for ax, (title, group, column, bar_label) in zip(axes.flat, panels, strict=False):
-        image, extent = _image(group, column)
+        image, extent = map_image(group, column)
         shown = ax.imshow(image, origin="lower", extent=extent, cmap="viridis")
         fig.colorbar(shown, ax=ax, shrink=0.8, label=bar_label)
         ax.set_title(title, fontsize=9)
@@ -143,12 +72,6 @@ def plot_surfaces(con: duckdb.DuckDBPyConnection, out: Path) -> None:
     for ax in list(axes.flat)[len(panels) :]:
         ax.axis("off")
     save_figure(fig, out)
-
-
-def _ordered_configs(frame: pd.DataFrame) -> list[tuple[str, str]]:
-    """The (strategy, horizon) pairs of ``frame``, by strategy, then horizon numerically."""
-    pairs = {(str(s), str(h)) for s, h in zip(frame.strategy, frame.horizon, strict=True)}
-    return sorted(pairs, key=lambda p: (p[0], horizon_key(p[1])))
 
 
 def plot_boxplots(con: duckdb.DuckDBPyConnection, surface: str, out: Path) -> None:
@@ -167,7 +90,7 @@ def plot_boxplots(con: duckdb.DuckDBPyConnection, surface: str, out: Path) -> No
         [surface],
     ).df()
     field, unit = field_of(con, surface)
-    configs = _ordered_configs(summary)
+    configs = ordered_configs(summary)
     labels = [f"{s} {h}" for s, h in configs]
     fig, axes = plt.subplots(
         1, len(BOX_METRICS), figsize=(5.5 * len(BOX_METRICS), 4.8), gridspec_kw={"wspace": 0.35}
@@ -200,7 +123,12 @@ def plot_boxplots(con: duckdb.DuckDBPyConnection, surface: str, out: Path) -> No
             )
         ax.set_title(title, fontsize=10, pad=14)
         ax.set_ylabel(
-            axis + (_unit(unit) if metric_unit is None else _unit(metric_unit or "dimensionless"))
+            axis
+            + (
+                axis_unit(unit)
+                if metric_unit is None
+                else axis_unit(metric_unit or "dimensionless")
+            )
         )
         if not any(len(d) for d in data):
             ax.set_ylim(0, 1)
@@ -277,10 +205,10 @@ def plot_example(con: duckdb.DuckDBPyConnection, surface: str, strategy: str, ou
         [surface, strategy, horizon, seed],
     ).df()
     fig, axes = plt.subplots(2, 2, figsize=(10.5, 8.4))
-    image, extent = _image(cells, "truth")
+    image, extent = map_image(cells, "truth")
     ax = axes[0, 0]
     shown = ax.imshow(image, origin="lower", extent=extent, cmap="viridis")
-    fig.colorbar(shown, ax=ax, shrink=0.85, label=f"truth: {field}{_unit(unit)}")
+    fig.colorbar(shown, ax=ax, shrink=0.85, label=f"truth: {field}{axis_unit(unit)}")
     ax.plot(trace.x1, trace.x2, "-", color="white", lw=0.8)
     ax.plot(trace.x1, trace.x2, ".", color="red", ms=3, label="samples")
     ax.plot(trace.x1.iloc[0], trace.x2.iloc[0], "o", color="orange", ms=6, label="start")
@@ -296,8 +224,8 @@ def plot_example(con: duckdb.DuckDBPyConnection, surface: str, strategy: str, ou
         lo, hi = np.nanmin(merged.truth), np.nanmax(merged.truth)
         ax.plot([lo, hi], [lo, hi], "k--", lw=0.8, label="prediction = truth")
         ax.legend(fontsize=7)
-    ax.set_xlabel(f"truth{_unit(unit)}")
-    ax.set_ylabel(f"final posterior mean{_unit(unit)}")
+    ax.set_xlabel(f"truth{axis_unit(unit)}")
+    ax.set_ylabel(f"final posterior mean{axis_unit(unit)}")
     ax.set_title("b) truth vs prediction (every cell)")
     n = trace.step + 1
     square = "dimensionless" if unit == "dimensionless" else f"({unit})²"
@@ -315,7 +243,7 @@ def plot_example(con: duckdb.DuckDBPyConnection, surface: str, strategy: str, ou
     ax.plot(n, trace.rmse_local, "--", label="local RMSE")  # = global for 'global'
 
     ax.set_xlabel("samples")
-    ax.set_ylabel(f"RMSE against the truth{_unit(unit)}")
+    ax.set_ylabel(f"RMSE against the truth{axis_unit(unit)}")
     ax.set_title("d) RMSE vs samples")
     ax.legend(fontsize=7)
     fig.suptitle(f"{surface}: {strategy}, horizon {horizon}, seed {seed} (best trial)")
@@ -347,37 +275,6 @@ ORDER BY strategy, horizon
 """
 
 
-def _curves_by_config(
-    curves: pd.DataFrame,
-    y: str,
-    label: Callable[[str, str], str],
-    xlabels: tuple[str, str],
-    ylabel: str,
-) -> tuple[plt.Figure, np.ndarray]:
-    """Two log-scale panels, ``y`` against samples and against distance, one line per
-    strategy x horizon of ``curves``: colour is the strategy, line style the horizon
-    (numeric order), and a curve of fewer than 3 points is drawn with markers."""
-    horizons = sorted({str(h) for h in curves.horizon}, key=horizon_key)
-    fig, axes = plt.subplots(1, 2, figsize=(12, 4.5), layout="constrained")
-    for strategy, horizon in _ordered_configs(curves):
-        group = curves[(curves.strategy == strategy) & (curves.horizon == horizon)]
-        style = dict(
-            color=strategy_colour(strategy),
-            linestyle=HORIZON_STYLES[horizons.index(str(horizon)) % len(HORIZON_STYLES)],
-            lw=1.3,
-            marker="o" if len(group) < 3 else None,  # a curve of one model is a point
-            ms=4,
-            label=label(strategy, str(horizon)),
-        )
-        axes[0].plot(group.samples, group[y], **style)
-        axes[1].plot(group.distance, group[y], **style)
-    for ax, xlabel in zip(axes, xlabels, strict=True):
-        ax.set_yscale("log")
-        ax.set_xlabel(xlabel)
-        ax.set_ylabel(ylabel)
-    return fig, axes
-
-
 def plot_learning_curves(con: duckdb.DuckDBPyConnection, surface: str, out: Path) -> None:
     """Median global RMSE over seeds vs samples and vs distance, per strategy x horizon.
 
@@ -387,12 +284,12 @@ def plot_learning_curves(con: duckdb.DuckDBPyConnection, surface: str, out: Path
     curves = con.execute(LEARNING_CURVES_SQL, [surface]).df()
     missing = con.execute(NO_MODEL_SQL, [surface]).df()
     field, unit = field_of(con, surface)
-    fig, axes = _curves_by_config(
+    fig, axes = curves_by_config(
         curves,
         "rmse",
         lambda strategy, horizon: f"{strategy} {horizon}",
         ("samples", "median distance travelled (km)"),
-        f"median global RMSE{_unit(unit)}",
+        f"median global RMSE{axis_unit(unit)}",
     )
     if len(curves):
         axes[1].legend(fontsize=7, ncol=2, title="strategy, horizon (cells)", title_fontsize=7)
@@ -405,40 +302,4 @@ def plot_learning_curves(con: duckdb.DuckDBPyConnection, surface: str, out: Path
         ],
     )
     fig.suptitle(f"{surface} ({field}): median learning curves over seeds")
-    save_figure(fig, out)
-
-
-MEAN_CURVES_SQL = """
-SELECT t.strategy, t.horizon, t.step + 1 AS samples,
-       avg(t.rmse_true) / (f.truth_max - f.truth_min) AS nrmse,
-       avg(t.distance_cum) AS distance, count(*) AS trials
-FROM traces t JOIN surfaces f USING (surface)
-WHERE t.surface = ? AND t.rmse_true IS NOT NULL
-GROUP BY t.strategy, t.horizon, t.step, f.truth_max, f.truth_min
-ORDER BY t.strategy, t.horizon, t.step
-"""
-
-
-def plot_mean_nrmse_curves(
-    con: duckdb.DuckDBPyConnection,
-    surface: str,
-    out: Path,
-    label: Callable[[tuple[str, str]], str],
-) -> None:
-    """Mean NRMSE (global RMSE over the truth's range) over seeds against mean samples
-    and against mean distance travelled, one line per strategy x horizon named by
-    ``label`` (the follow-up's Figs. 6-7). Colour is the strategy, line style the horizon."""
-    curves = con.execute(MEAN_CURVES_SQL, [surface]).df()
-    units = con.execute("SELECT units FROM surfaces WHERE surface = ?", [surface]).fetchone()
-    unit = units[0] if units else "km"
-    fig, axes = _curves_by_config(
-        curves,
-        "nrmse",
-        lambda strategy, horizon: label((strategy, horizon)),
-        ("samples", f"mean distance travelled ({unit})"),
-        "mean NRMSE (RMSE / truth range)",
-    )
-    if len(curves):
-        axes[1].legend(fontsize=7, ncol=2, title="policy", title_fontsize=7)
-    fig.suptitle(f"{surface}: mean NRMSE over seeds")
     save_figure(fig, out)

@@ -27,10 +27,9 @@ from gpal.stop_evaluation import (
     HELD_OUT,
     Evaluation,
     evaluate,
-    goal_table,
     load_trials,
-    surface_table,
 )
+from gpal.stop_summary import goal_table, surface_table
 
 GOAL_TEXT = (
     f"**Goal** (on the held-out trials of the evaluated strategies): a stop within "
@@ -109,7 +108,7 @@ def split_text(evaluation: Evaluation) -> str:
 def plot_lag_excess(evaluation: Evaluation, out: Path) -> None:
     """Lag (% of the convergence sample) against excess true RMSE (%), one panel per rule,
     held-out converged trials of the evaluated strategies, the goal's box shaded."""
-    from gpal.plotting import add_note, plt, save_figure
+    from gpal.figures import add_note, plt, save_figure
 
     frame = evaluation.outcomes
     held = frame[

@@ -16,7 +16,7 @@ import pandas as pd
 
 from gpal.benchmarks.fit_rule import METRICS, Cell
 from gpal.benchmarks.shadow import TOLERANCE
-from gpal.plotting import save_figure
+from gpal.figures import save_figure
 
 #: Differences below this (percent) are drawn at it, so that a log axis can show them.
 FLOOR_PERCENT = 0.01

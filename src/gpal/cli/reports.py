@@ -25,9 +25,10 @@ def cmd_plot(args: argparse.Namespace) -> None:
         elif args.kind == "boxplots":
             plotting.plot_boxplots(con, args.surface, Path(args.out[0]))
         elif args.kind == "followup-curves":
-            from gpal.followup import label
+            from gpal.followup_claims import label
+            from gpal.followup_figures import plot_mean_nrmse_curves
 
-            plotting.plot_mean_nrmse_curves(con, args.surface, Path(args.out[0]), label)
+            plot_mean_nrmse_curves(con, args.surface, Path(args.out[0]), label)
         else:
             if len(args.strategy) != len(args.out):
                 fail("plot examples needs one --out per --strategy")
