@@ -24,7 +24,7 @@ from rasterio.transform import Affine
 from rasters import write_geotiff
 from workflow_runs import run_gpal
 
-import gpal.database
+import gpal.database_write
 from gpal.database import build_database
 
 PREVIOUS = b"the previous version of this file\n"
@@ -179,7 +179,7 @@ def test_a_database_that_reads_back_short_is_refused(
 ) -> None:
     """The check after the checkpoint compares row counts: a file that lost rows (here a
     table emptied behind the writer's back) never replaces the database."""
-    from gpal.database import DatabaseError
+    from gpal.database_read import DatabaseError
 
     root = good_trace.parent.parent
     surface = root / "surfaces" / "tiny.parquet"
@@ -195,7 +195,7 @@ def test_a_database_that_reads_back_short_is_refused(
                 con.execute("DELETE FROM surface_cells")
         return real_connect(path, read_only=read_only, **options)
 
-    monkeypatch.setattr(gpal.database.duckdb, "connect", connect)
+    monkeypatch.setattr(gpal.database_write.duckdb, "connect", connect)
     with pytest.raises(DatabaseError, match="surface_cells"):
         build_database([good_trace], [surface], out)
     assert out.read_bytes() == before

@@ -20,7 +20,8 @@ import pytest
 from conftest import CHEAP_FIT
 from workflow_runs import run_gpal
 
-from gpal.database import HORIZON_TYPE, build_database, horizon_order
+from gpal.database import build_database
+from gpal.horizons import HORIZON_TYPE, horizon_order
 from gpal.simulate import TrialConfig, run_trial
 from gpal.storage import write_surface, write_trace
 

@@ -25,7 +25,7 @@ import pytest
 import torch
 from workflow_runs import run_gpal, snakemake, trace_digest
 
-import gpal.database
+import gpal.database_write
 import gpal.gp.linalg
 from gpal.database import build_database
 from gpal.gp.model import DTYPE, MIN_NOISE, new_model
@@ -348,7 +348,7 @@ def test_failure_while_writing_leaves_no_half_written_database(
 ) -> None:
     """The build fails after the temporary database exists (bad SQL): the old one stays."""
     before = _sha256(database)
-    monkeypatch.setattr(gpal.database, "sql", lambda name: "SELECT * FROM no_such_table")
+    monkeypatch.setattr(gpal.database_write, "sql", lambda name: "SELECT * FROM no_such_table")
     root = good_trace.parent.parent
     with pytest.raises(Exception, match="no_such_table"):
         build_database([good_trace], [root / "surfaces" / "tiny.parquet"], database)

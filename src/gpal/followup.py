@@ -46,8 +46,9 @@ from gpal.checks import (
     share_verdict,
     verdict_row,
 )
-from gpal.database import connect_read_only, horizon_key
+from gpal.database_read import connect_read_only
 from gpal.files import atomic_path, write_text
+from gpal.horizons import horizon_key
 from gpal.pages import Part, markdown, render_html
 from gpal.strategies import declared_configs
 

@@ -6,7 +6,7 @@ figure follows the same conventions, so figures can be read side by side:
 - every axis is labelled with its unit (coordinates and distances in km, the mapped
   field in the unit of the ``surfaces`` table's ``field_unit``), every colour bar too;
 - each strategy has one colour in every figure (:func:`strategy_colour`), and horizons
-  run in numeric order with ``global`` last (:func:`gpal.database.horizon_key`);
+  run in numeric order with ``global`` last (:func:`gpal.horizons.horizon_key`);
 - a configuration of the run that has no curve or no box is named in a note under the
   figure, with the reason (no converged trial, or no GP model in the whole trial).
 """
@@ -25,8 +25,8 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
-from gpal.database import horizon_key
 from gpal.files import atomic_path
+from gpal.horizons import horizon_key
 
 #: The built-in strategies' colours (tab10); any other strategy gets one of the rest,
 #: chosen from its name, so it is the same in every figure and every run.

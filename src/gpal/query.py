@@ -19,7 +19,7 @@ import pyarrow.csv as pacsv
 import pyarrow.parquet as pq
 from tabulate import tabulate
 
-from gpal.database import connect_read_only
+from gpal.database_read import connect_read_only
 from gpal.files import atomic_path
 
 FORMATS = ("table", "csv", "parquet")

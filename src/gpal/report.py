@@ -17,7 +17,7 @@ import pandas as pd
 
 from gpal.causes import CAUSES
 from gpal.checks import NOT, NOT_RUN, PARTLY, REPRODUCED, Config
-from gpal.database import connect_read_only
+from gpal.database_read import connect_read_only
 from gpal.files import atomic_path, write_text
 from gpal.pages import Part, markdown, render_html
 from gpal.paper_claims import SURFACE_TITLES

@@ -19,7 +19,7 @@ import duckdb
 import pandas as pd
 
 from gpal.checks import Config, Definitions, Design, Results, explain, verdict_row
-from gpal.database import DatabaseError
+from gpal.database_read import DatabaseError
 from gpal.paper_claims import CLAIMS, DISTANCE, RMSE, SAMPLES
 
 

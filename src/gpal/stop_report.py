@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from gpal.database import connect_read_only
+from gpal.database_read import connect_read_only
 from gpal.files import atomic_path, write_text
 from gpal.pages import Part, markdown
 from gpal.reproduction import run_facts

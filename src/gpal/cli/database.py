@@ -11,7 +11,8 @@ from gpal.cli.common import Subcommands, check_writable, fail
 
 
 def cmd_build_db(args: argparse.Namespace) -> None:
-    from gpal.database import build_database, export_summary
+    from gpal.database import build_database
+    from gpal.database_export import export_summary
     from gpal.metrics import MIN_SETTLED
 
     check_writable(Path(args.out))

@@ -13,7 +13,7 @@ from gpal.cli.common import Subcommands, check_writable, fail
 
 def cmd_plot(args: argparse.Namespace) -> None:
     from gpal import plotting
-    from gpal.database import connect_read_only
+    from gpal.database_read import connect_read_only
 
     for out in args.out:
         check_writable(Path(out))
@@ -39,7 +39,7 @@ def cmd_plot(args: argparse.Namespace) -> None:
 def cmd_animate(args: argparse.Namespace) -> None:
     """Render trials as GIFs (and, with --html, a page showing each)."""
     from gpal.animate import animate_trial, frame_steps, stderr_line, write_page
-    from gpal.database import connect_read_only
+    from gpal.database_read import connect_read_only
 
     if len(args.strategy) != len(args.out):
         fail("animate needs one --out per --strategy")
