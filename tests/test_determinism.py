@@ -14,7 +14,7 @@ import pandas as pd
 import pytest
 from workflow_runs import copy_workflow, metrics_of, query, snakemake, trace_digest
 
-from gpal.storage import TIMING_COLUMNS
+from gpal.trace_schema import TIMING_COLUMNS
 
 pytestmark = pytest.mark.pipeline
 

@@ -14,7 +14,7 @@ import tomllib
 import pytest
 from workflow_runs import REPO
 
-from gpal import storage
+from gpal import trace_schema
 
 #: The workspace's folders beside the repository (the specification, the paper, the data).
 OUTSIDE = re.compile(r"\.\./(shared|paper|spec)\b|ALGORITHM\.md")
@@ -51,8 +51,8 @@ def test_licence_file_matches_pyproject() -> None:
 
 
 def test_every_trace_column_is_described_in_schema_order() -> None:
-    assert list(storage.COLUMN_DOCS) == storage.TRACE_SCHEMA.names
-    assert all(text.strip() for text in storage.COLUMN_DOCS.values())
+    assert list(trace_schema.COLUMN_DOCS) == trace_schema.TRACE_SCHEMA.names
+    assert all(text.strip() for text in trace_schema.COLUMN_DOCS.values())
 
 
 def test_results_readme_lists_the_trace_columns_as_described_in_code() -> None:
@@ -60,8 +60,8 @@ def test_results_readme_lists_the_trace_columns_as_described_in_code() -> None:
     block = re.search(r"<!-- trace-columns:start -->\n(.*?)<!-- trace-columns:end -->", text, re.S)
     assert block, "results/README.md has no trace-columns block"
     listed = [line.removeprefix("- ") for line in block.group(1).splitlines()]
-    assert listed == storage.trace_column_lines(), (
-        "results/README.md's trace columns differ from gpal.storage.COLUMN_DOCS: rewrite the "
+    assert listed == trace_schema.trace_column_lines(), (
+        "results/README.md's trace columns differ from gpal.trace_schema.COLUMN_DOCS: rewrite the "
         "block with gpal.readme_blocks.replace_block(Path('results/README.md'), "
-        "'trace-columns', gpal.storage.trace_column_lines())"
+        "'trace-columns', gpal.trace_schema.trace_column_lines())"
     )

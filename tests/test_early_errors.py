@@ -10,7 +10,8 @@ import pytest
 from workflow_runs import copy_workflow, run_gpal, snakemake
 
 from gpal.database import build_database
-from gpal.storage import TRACE_SCHEMA_VERSION, read_metadata
+from gpal.storage import read_metadata
+from gpal.trace_schema import TRACE_SCHEMA_VERSION
 
 TRIAL = ["trial", "--surface", "parabola", "--strategy", "gpal", "--seed", "0"]
 

@@ -33,8 +33,9 @@ from gpal.gp.model import DTYPE, default_raw_vector, load_raw_vector, new_model,
 from gpal.gp.posterior import GridPosterior
 from gpal.gp.schedule import FitSettings, due_for_refit
 from gpal.simulate import TrialConfig, run_trial
-from gpal.storage import TIMING_COLUMNS, to_table
+from gpal.storage import to_table
 from gpal.surfaces import Surface
+from gpal.trace_schema import TIMING_COLUMNS
 
 Factory = Callable[..., Surface]
 #: A schedule that refits densely, then sparsely, within a 13-sample tiny trial.

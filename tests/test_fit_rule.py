@@ -13,8 +13,8 @@ from gpal.benchmarks.fit_rule import Verdict
 from gpal.gp.schedule import FitSettings
 from gpal.metrics import SurfaceFacts
 from gpal.simulate import TrialConfig, run_trial
-from gpal.storage import TIMING_COLUMNS
 from gpal.surfaces import Surface
+from gpal.trace_schema import TIMING_COLUMNS
 
 FACTS = SurfaceFacts(cells=441, truth_min=0.0, truth_max=2.0, argmin_x1=0, argmin_x2=0, dx=0.1)
 

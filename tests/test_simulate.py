@@ -12,9 +12,9 @@ import pytest
 from gpal.gp.schedule import FitSettings
 from gpal.seeding import stream
 from gpal.simulate import TrialConfig, TrialConfigError, budget, run_trial
-from gpal.storage import TIMING_COLUMNS
 from gpal.strategies import StrategyError
 from gpal.surfaces import Surface
+from gpal.trace_schema import TIMING_COLUMNS
 
 Factory = Callable[..., Surface]
 

@@ -28,7 +28,7 @@ from gpal.stopping import (
     held,
     make_rule,
 )
-from gpal.storage import TRACE_SCHEMA
+from gpal.trace_schema import TRACE_SCHEMA
 
 N0 = 3  # models from the 3rd sample on: rows 0 and 1 hold no model
 

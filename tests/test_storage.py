@@ -14,11 +14,10 @@ import pyarrow.parquet as pq
 import pytest
 
 import gpal
-from gpal import storage
+from gpal import storage, trace_schema
 from gpal.grid import Grid
 from gpal.simulate import TrialConfig
 from gpal.storage import (
-    TRACE_SCHEMA,
     TraceError,
     read_metadata,
     read_surface,
@@ -29,6 +28,8 @@ from gpal.storage import (
     write_trace,
 )
 from gpal.surfaces import Surface
+from gpal.trace_checks import trace_problem
+from gpal.trace_schema import TRACE_SCHEMA
 
 Trial = tuple[Surface, TrialConfig, pd.DataFrame]
 
@@ -207,7 +208,7 @@ def test_read_surface_refuses_other_files(tmp_path: Path, tiny_trace: Trial) -> 
 def older_trace(good: Path, out: Path, version: int = 1, seed: int | None = None) -> Path:
     """``good`` as a trace of schema ``version`` would be: without the later columns."""
     table = pq.read_table(good)
-    keep = [c for c in table.column_names if c not in storage.added_after(version)]
+    keep = [c for c in table.column_names if c not in trace_schema.added_after(version)]
     table = table.select(keep)
     if seed is not None:
         index = table.schema.get_field_index("seed")
@@ -225,10 +226,10 @@ def test_a_trace_of_schema_version_1_reads_with_the_newer_columns_null(
     assert "mean_change" not in validate_trace(old).names
     back = read_trace(old)
     assert list(back.columns) == TRACE_SCHEMA.names
-    assert back[list(storage.ADDED_IN_VERSION[2])].isna().all().all()
-    assert storage.trace_problem(old) is None
+    assert back[list(trace_schema.ADDED_IN_VERSION[2])].isna().all().all()
+    assert trace_problem(old) is None
     current = read_trace(good_trace)
-    kept = [c for c in current.columns if c not in storage.ADDED_IN_VERSION[2]]
+    kept = [c for c in current.columns if c not in trace_schema.ADDED_IN_VERSION[2]]
     pd.testing.assert_frame_equal(back[kept], current[kept])
 
 

@@ -21,7 +21,7 @@ import pytest
 from gpal.gp.schedule import FitSettings
 from gpal.grid import Grid
 from gpal.simulate import TrialConfig, run_trial
-from gpal.storage import TIMING_COLUMNS, trace_problem, write_trace
+from gpal.storage import write_trace
 from gpal.strategies import (
     REGISTRY,
     StepView,
@@ -35,6 +35,8 @@ from gpal.strategies import (
 )
 from gpal.strategies.blind import boustrophedon_waypoints, spiral_waypoints
 from gpal.surfaces import Surface
+from gpal.trace_checks import trace_problem
+from gpal.trace_schema import TIMING_COLUMNS
 
 # --- hand-derived blind paths -------------------------------------------------------
 

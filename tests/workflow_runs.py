@@ -19,7 +19,7 @@ import duckdb
 import pandas as pd
 import pyarrow.parquet as pq
 
-from gpal.storage import TIMING_COLUMNS
+from gpal.trace_schema import TIMING_COLUMNS
 
 REPO = Path(__file__).resolve().parents[1]
 TINY = "tests/config/tiny.yaml"

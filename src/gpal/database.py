@@ -30,14 +30,9 @@ import pandas as pd
 from gpal.database_write import write_verified
 from gpal.metrics import MIN_SETTLED, SurfaceFacts, metrics_table, trial_metrics
 from gpal.settings import sample_budget
-from gpal.storage import (
-    KEY_COLUMNS,
-    TraceError,
-    read_metadata,
-    read_surface,
-    read_trace,
-)
+from gpal.storage import TraceError, read_metadata, read_surface, read_trace
 from gpal.surfaces import Surface
+from gpal.trace_schema import KEY_COLUMNS
 
 
 def surface_facts(surface: Surface) -> SurfaceFacts:

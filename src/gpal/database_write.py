@@ -26,7 +26,7 @@ import pyarrow as pa
 from gpal.database_read import DatabaseError, database_error
 from gpal.files import commit, temporary_name, write_error
 from gpal.horizons import HORIZON_TYPE, horizon_order
-from gpal.storage import TRACE_SCHEMA
+from gpal.trace_schema import TRACE_SCHEMA
 
 #: DuckDB storage format the database is written in: readable by DuckDB 1.0.0 and later.
 STORAGE_VERSION = "v1.0.0"

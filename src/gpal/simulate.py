@@ -242,7 +242,7 @@ def run_trial(
     progress: Progress | None = None,
     observer: Observer | None = None,
 ) -> pd.DataFrame:
-    """Run one trial and return its trace, one row per sample (see ``storage.TRACE_SCHEMA``).
+    """Run one trial and return its trace, one row per sample (see ``trace_schema.TRACE_SCHEMA``).
 
     The trial ends when the budget is spent, the strategy has no cell left, the mean
     variance falls below ``variance_stop``, or the stopping rule ``config.stop`` fires on

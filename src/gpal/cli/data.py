@@ -37,9 +37,9 @@ def cmd_derive_dem(args: argparse.Namespace) -> None:
 
 
 def cmd_check_traces(args: argparse.Namespace) -> None:
-    """Fail, naming file and column, on a trace that :func:`gpal.storage.trace_problem`
+    """Fail, naming file and column, on a trace that :func:`gpal.trace_checks.trace_problem`
     rejects (every bad file on its own line); write the ``--out`` flag when all pass."""
-    from gpal.storage import trace_problem
+    from gpal.trace_checks import trace_problem
 
     if args.out:
         check_writable(Path(args.out))
