@@ -7,7 +7,8 @@ truth and elevation), ``trials`` (one row per trial with its configuration), ``m
 model's mean and variance per cell) and ``build`` (when and by which DuckDB).
 :func:`gpal.database_write.write_verified` writes them, together with ``traces`` (every
 trace row, copied from the trace files), the ``trace_files`` view that reads the trace
-files themselves, ``summary`` (``sql/summary.sql``), ``compat_metrics`` (what the
+files themselves, the view ``trace_steps`` (per-trial running sums,
+``sql/trace_steps.sql``), ``summary`` (``sql/summary.sql``), ``compat_metrics`` (what the
 authors' scripts measured, ``sql/compat.sql``) and the view ``followup_metrics`` (the
 follow-up study's per-trial metrics, ``sql/followup.sql``).
 

@@ -6,8 +6,9 @@ every DuckDB from 1.0.0 on reads, not only the one that wrote it. The ``horizon`
 of every table is of the ENUM type :data:`gpal.horizons.HORIZON_TYPE`. Besides the tables
 computed in Python, the file holds ``traces`` (every trace row, copied from the trace
 files), the ``trace_files`` view (reading the trace files themselves, by absolute path)
-and the tables and views of the packaged SQL files (``sql/summary.sql``,
-``sql/compat.sql``, ``sql/followup.sql``, in that order).
+and the tables and views of the packaged SQL files (``sql/trace_steps.sql``, the per-trial
+running sums the later ones share, then ``sql/summary.sql``, ``sql/compat.sql`` and
+``sql/followup.sql``, in that order).
 
 The database is built in a temporary file, checkpointed, reopened and checked, and only
 then renamed, so a failed build (a full disk included) leaves the previous database as it
@@ -71,6 +72,7 @@ def write_verified(tables: dict[str, pd.DataFrame | None], traces: list[Path], o
             columns = _trace_columns(con, source)
             con.execute(f"CREATE TABLE traces AS SELECT {columns} FROM {source} ORDER BY {ordered}")
             con.execute(f"CREATE VIEW trace_files AS SELECT {columns} FROM {source}")
+            con.execute(sql("trace_steps.sql"))
             con.execute(sql("summary.sql"))
             con.execute(sql("compat.sql"))
             con.execute(sql("followup.sql"))

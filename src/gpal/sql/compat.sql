@@ -15,11 +15,8 @@
 CREATE OR REPLACE TABLE compat_metrics AS
 WITH steps AS (
     SELECT surface, strategy, horizon, seed, step, rmse_unvisited AS e, rmse_true,
-           distance_cum,
-           sum(distance * distance) OVER (
-               PARTITION BY surface, strategy, horizon, seed ORDER BY step
-           ) AS distance_sq_cum
-    FROM traces
+           distance_cum, distance_sq_cum
+    FROM trace_steps
 ),
 models AS (
     SELECT *,

@@ -13,10 +13,8 @@
 CREATE OR REPLACE VIEW followup_metrics AS
 WITH steps AS (
     SELECT surface, strategy, horizon, seed, step, rmse_true AS e, distance_cum,
-           sum(distance * distance) OVER (
-               PARTITION BY surface, strategy, horizon, seed ORDER BY step
-           ) AS distance_sq_cum
-    FROM traces
+           distance_sq_cum
+    FROM trace_steps
 ),
 models AS (
     SELECT *,
