@@ -20,9 +20,10 @@ import pandas as pd
 
 from gpal.causes import CAUSES
 from gpal.checks import NOT, NOT_RUN, PARTLY, REPRODUCED, Results, explain, verdict_row
-from gpal.database import connect_read_only, horizon_key
+from gpal.database_read import connect_read_only
 from gpal.files import atomic_path, write_text
 from gpal.followup_claims import FINDINGS, METRICS, POLICIES, SQUARED_STEP, label
+from gpal.horizons import horizon_key
 from gpal.pages import Part, markdown, render_html
 
 
