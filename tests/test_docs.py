@@ -65,3 +65,20 @@ def test_results_readme_lists_the_trace_columns_as_described_in_code() -> None:
         "block with gpal.readme_blocks.replace_block(Path('results/README.md'), "
         "'trace-columns', gpal.trace_schema.trace_column_lines())"
     )
+
+
+def _quick_start_commands() -> list[str]:
+    """The shell commands of the README's "Quick start" code blocks."""
+    readme = (REPO / "README.md").read_text()
+    section = readme.split("## Quick start", 1)[1].split("\n## ", 1)[0]
+    blocks = re.findall(r"```bash\n(.*?)```", section, flags=re.S)
+    return [line for block in blocks for line in block.splitlines() if line.strip()]
+
+
+def test_ci_runs_the_quick_start_commands_exactly() -> None:
+    commands = _quick_start_commands()
+    assert len(commands) == 2, commands
+    assert commands[0].endswith("&& snakemake -j2"), "the first command builds the whole study"
+    ci = (REPO / ".ci" / "run").read_text().splitlines()
+    for command in commands:
+        assert command in ci, f".ci/run does not run the README's command {command!r}"

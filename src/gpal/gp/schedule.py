@@ -60,8 +60,8 @@ class FitSettings:
     iterations: int = 100
     lr: float = 0.1
     warm_iterations: int = 0
-    refit_growth: float = 0.1
-    dense_until: int = 50
+    refit_growth: float = 0.05
+    dense_until: int = 100
     cost_knee: int = 300
     final_refit_max: int = 1000
 
