@@ -9,7 +9,7 @@ from pathlib import Path
 
 from workflow_runs import TINY, copy_workflow, snakemake_env
 
-from gpal.benchmarks.grid import readme_lines
+from gpal.benchmarks.grid import busy_cpu_seconds, readme_lines
 from gpal.readme_blocks import replace_block
 
 
@@ -51,6 +51,8 @@ def test_bench_grid_records_time_commit_mode_and_trials_of_a_clean_clone(tmp_pat
     assert record["fit_mode"] == "fast"  # what tiny.yaml sets, read back from the database
     assert record["trials"] == 2 * (1 + 1 + 2 * 2 + 1)  # 2 surfaces x (spiral, bous., gpal, jump)
     assert record["seconds"] > 0 and "--configfile" in record["command"]
+    assert record["cpu_seconds"] > 0  # the run's own process tree, trials included
+    assert record["other_cpu_seconds"] >= 0
     assert not (repo / "results").exists()  # the run happened in a clone
     text = readme.read_text()
     assert "- old" not in text and f"**{record['seconds']:.0f} s**" in text
@@ -68,11 +70,24 @@ def test_bench_grid_failure_is_one_line_and_writes_no_record(tmp_path: Path) -> 
 
 def test_readme_block_names_command_time_mode_and_commit(tmp_path: Path) -> None:
     record = {"seconds": 587.4, "commit": "abc", "fit_mode": "fast", "trials": 192,
-              "command": "snakemake -j2", "cores": 2, "date": "2026-12-16 05:00 UTC"}  # fmt: skip
+              "command": "snakemake -j2", "cores": 2, "date": "2026-12-16 05:00 UTC",
+              "other_cpu_seconds": 11.0}  # fmt: skip
     (line,) = readme_lines(record)
     assert "`snakemake -j2`" in line and "**587 s**" in line and "192 trials" in line
     assert "fit mode fast" in line and "commit abc" in line
+    assert "other processes used 11 CPU s (1% of the cores): idle" in line
+    (shared,) = readme_lines(record | {"other_cpu_seconds": 587.4})
+    assert "(50% of the cores), so this is an upper bound" in shared
+    (unknown,) = readme_lines({k: v for k, v in record.items() if k != "other_cpu_seconds"})
+    assert "CPU use of other processes not measured" in unknown
     readme = tmp_path / "R.md"
     readme.write_text("<!-- speed:start -->\n<!-- speed:end -->\n")
     replace_block(readme, "speed", [line])
     assert readme.read_text() == f"<!-- speed:start -->\n- {line}\n<!-- speed:end -->\n"
+
+
+def test_busy_cpu_seconds_grows_while_this_process_computes() -> None:
+    before = busy_cpu_seconds()
+    assert before is not None and before > 0
+    sum(i * i for i in range(3_000_000))  # about 0.2 s of CPU
+    assert busy_cpu_seconds() > before

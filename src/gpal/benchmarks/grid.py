@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import json
 import os
+import resource
 import shutil
 import subprocess
 import sys
@@ -38,6 +39,23 @@ def _git(repo: Path, *args: str) -> str:
     if done.returncode != 0:
         raise GridBenchError(f"git {' '.join(args)} failed in {repo}: {done.stderr.strip()}")
     return done.stdout.strip()
+
+
+def busy_cpu_seconds() -> float | None:
+    """CPU seconds the whole machine has been busy since boot (every state but idle and
+    I/O wait, from ``/proc/stat``); None where there is no ``/proc/stat``."""
+    try:
+        fields = Path("/proc/stat").read_text().splitlines()[0].split()[1:]
+    except OSError:
+        return None
+    user, nice, system, _idle, _iowait, irq, softirq, steal = map(int, fields[:8])
+    return (user + nice + system + irq + softirq + steal) / os.sysconf("SC_CLK_TCK")
+
+
+def children_cpu_seconds() -> float:
+    """CPU seconds used by this process's reaped descendants."""
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return usage.ru_utime + usage.ru_stime
 
 
 def mirror_for(repo: Path) -> str | None:
@@ -72,9 +90,12 @@ def run(
             env["GPAL_RAW_MIRROR"] = mirror
         command = ["snakemake", f"-j{jobs}", *extra]
         print(f"bench grid: {' '.join(command)} in a clone of {commit[:10]}", file=sys.stderr)
+        busy_before, own_before = busy_cpu_seconds(), children_cpu_seconds()
         started = time.perf_counter()
         done = subprocess.run(command, cwd=clone, env=env, capture_output=True, text=True)
         seconds = time.perf_counter() - started
+        busy_after, own_cpu = busy_cpu_seconds(), children_cpu_seconds() - own_before
+        other_cpu = None if busy_before is None else max(0.0, busy_after - busy_before - own_cpu)
         if done.returncode != 0:
             tail = " | ".join(done.stderr.strip().splitlines()[-3:])
             raise GridBenchError(f"snakemake failed after {seconds:.0f} s: {tail}")
@@ -95,6 +116,8 @@ def run(
             "command": " ".join(command),
             "results_dir": results_dir,
             "cores": os.cpu_count(),
+            "cpu_seconds": round(own_cpu, 1),
+            "other_cpu_seconds": None if other_cpu is None else round(other_cpu, 1),
             "date": datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC"),
         }
         if keep is not None:
@@ -109,6 +132,20 @@ def write_record(record: dict, out: Path) -> None:
     write_text(out, json.dumps(record, indent=2) + "\n")
 
 
+def sharing_text(record: dict) -> str:
+    """How much of the machine other processes took during the run, in words."""
+    other = record.get("other_cpu_seconds")
+    if other is None:
+        return "CPU use of other processes not measured"
+    share = other / (record["seconds"] * record["cores"])
+    if share < 0.02:
+        return f"other processes used {other:.0f} CPU s ({share:.0%} of the cores): idle"
+    return (
+        f"other processes used {other:.0f} CPU s ({share:.0%} of the cores), "
+        "so this is an upper bound"
+    )
+
+
 def readme_lines(record: dict) -> list[str]:
     """The README's speed block, from a record."""
     return [
@@ -116,6 +153,6 @@ def readme_lines(record: dict) -> list[str]:
         "fresh clone: "
         f"**{record['seconds']:.0f} s** ({record['seconds'] / 60:.1f} min) for "
         f"{record['trials']} trials, GP fit mode {record['fit_mode']}, on "
-        f"{record['cores']} cores (commit {record['commit']}, {record['date']}; "
-        "`gpal bench grid`).",
+        f"{record['cores']} cores; {sharing_text(record)} (commit {record['commit']}, "
+        f"{record['date']}; `gpal bench grid`).",
     ]
