@@ -375,6 +375,14 @@ def trial_priority(wildcards):
     return nominal_cells(CATALOG[wildcards.surface])
 
 
+def data_priority(wildcards):
+    """Above every trial's priority: raw files, DEMs and surfaces are built before any
+    trial runs, so that the longest trials (which need their surface) can start first."""
+    from gpal.surfaces import nominal_cells
+
+    return 1 + max(nominal_cells(CATALOG[surface]) for surface in config["surfaces"])
+
+
 def trial_runtime(wildcards, attempt):
     """Minutes a trial may take on a cluster (sbatch -t), from its fit mode and surface.
 

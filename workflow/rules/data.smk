@@ -13,6 +13,7 @@ rule obtain_raw:
     log:
         in_results("logs/obtain_raw/{name}.log"),
     threads: 1
+    priority: data_priority
     resources:
         mem_mb=1000,
         runtime=30,
@@ -34,6 +35,7 @@ rule derive_dem:
     log:
         in_results("logs/derive_dem/{name}.log"),
     threads: 1
+    priority: data_priority
     resources:
         mem_mb=2000,
         runtime=15,
@@ -55,6 +57,7 @@ rule grid_surface:
     log:
         in_results("logs/grid_surface/{surface}.log"),
     threads: 1
+    priority: data_priority
     resources:
         mem_mb=2000,
         runtime=15,
