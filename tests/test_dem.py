@@ -155,3 +155,39 @@ def test_bad_source_is_one_line_and_writes_nothing(
 def test_bad_recipe_is_refused_before_any_io(kwargs: dict[str, object], needle: str) -> None:
     with pytest.raises(RasterError, match=needle):
         DemRecipe(**kwargs)  # type: ignore[arg-type]
+
+
+@pytest.mark.pipeline
+def test_the_config_points_the_pipeline_at_a_user_int16_dem(tmp_path: Path) -> None:
+    """A raw_files entry and a derived_dems entry (scale, offset, nodata) are all it takes:
+    rule derive_dem decodes an int16 DEM whose value x 0.5 is metres and whose nodata
+    32767 the file itself does not declare (so only the configured nodata can mask it)."""
+    import hashlib
+
+    import yaml
+    from workflow_runs import copy_workflow, snakemake
+
+    stored = np.array([[0, 2, 4], [-6, 32767, 10]], dtype=np.int16)
+    mirror = tmp_path / "mirror"
+    mirror.mkdir()
+    source = mirror / "dem5m.tif"
+    transform = Affine(5.0, 0.0, 1000.0, 0.0, -5.0, 2000.0)
+    with rasterio.open(
+        source, "w", driver="GTiff", height=2, width=3, count=1, dtype="int16",
+        crs=MOON_STERE, transform=transform,
+    ) as ds:  # fmt: skip
+        ds.write(stored, 1)
+    workdir = copy_workflow(tmp_path / "run")
+    config = {
+        "raw_files": {source.name: {"sha256": hashlib.sha256(source.read_bytes()).hexdigest()}},
+        "derived_dems": {
+            "dem5m_m.tif": {"source": source.name, "scale": 0.5, "offset": -1.0, "nodata": 32767}
+        },
+    }
+    (workdir / "user_dem.yaml").write_text(yaml.safe_dump(config))
+    snakemake(workdir, "-j1", "data/derived/dem5m_m.tif", configfile="user_dem.yaml", mirror=mirror)
+    with rasterio.open(workdir / "data" / "derived" / "dem5m_m.tif") as ds:
+        np.testing.assert_array_equal(
+            ds.read(1), np.array([[-1, 0, 1], [-4, DERIVED_NODATA, 4]], dtype=np.float32)
+        )
+        assert ds.transform == transform and ds.nodata == DERIVED_NODATA
