@@ -13,6 +13,7 @@ Argument errors already covered by tests/test_cli.py are not repeated.
 from __future__ import annotations
 
 import functools
+import json
 import os
 import shutil
 import subprocess
@@ -29,7 +30,7 @@ from rasterio.transform import Affine
 from rasters import write_geotiff
 from workflow_runs import copy_workflow, shared_mirror, snakemake
 
-from gpal.surfaces import DEM_FILE, LAMP_FILE
+from gpal.surfaces import DEM_FILE, LAMP_FILE, MOON_SOUTH_POLAR_STEREO
 
 LAMP_SHA256 = "93a02847357ebda5b1caa08d7c47e7155ad7947111b00bb8fef3ab83e623d4c5"
 MIRROR = shared_mirror()
@@ -130,6 +131,49 @@ def _lamp_holes(path: Path) -> None:
     for row, col in ((106, 104), (106, 106), (105, 105), (107, 105)):
         data[row, col] = -9999.0
     write_geotiff(path, data, transform)
+
+
+#: The small projected field of the catalog-entry cases: 40 x 30 cells of 100 m, top-left
+#: corner (10 km, 20 km), f = x + 2 y (km) at each cell centre.
+FIELD_CELL_M, FIELD_X0, FIELD_Y0, FIELD_ROWS, FIELD_COLS = 100.0, 10_000.0, 20_000.0, 30, 40
+FIELD_TRANSFORM = Affine(FIELD_CELL_M, 0, FIELD_X0, 0, -FIELD_CELL_M, FIELD_Y0)
+
+
+def _plane(path: Path, crs: object = MOON_SOUTH_POLAR_STEREO) -> None:
+    cols, rows = np.meshgrid(np.arange(FIELD_COLS), np.arange(FIELD_ROWS))
+    x_km = (FIELD_X0 + (cols + 0.5) * FIELD_CELL_M) / 1000
+    y_km = (FIELD_Y0 - (rows + 0.5) * FIELD_CELL_M) / 1000
+    write_geotiff(path, x_km + 2 * y_km, FIELD_TRANSFORM, crs)
+
+
+def _plane_without_crs(path: Path) -> None:
+    _plane(path, crs=None)
+
+
+def _dem_west_half(path: Path) -> None:
+    """Zero elevation under the western half of the field only."""
+    write_geotiff(
+        path, np.zeros((FIELD_ROWS, FIELD_COLS // 2)), FIELD_TRANSFORM, MOON_SOUTH_POLAR_STEREO
+    )
+
+
+def _entry_grid(
+    entry: dict[str, object], field: Writer = _plane, dem: Writer | None = None
+) -> Build:
+    """`gpal grid-surface` of a surface ``plane`` added by one catalog entry (``entry``
+    over a 1 km crop of the field raster), on the rasters the writers make."""
+
+    def build(root: Path) -> list[str]:
+        field(root / "field.tif")
+        spec = {"kind": "raster", "raster": "field.tif", "half_width_km": 0.5, **entry}
+        args = ["grid-surface", "--surface", "plane", "--catalog-json", json.dumps({"plane": spec})]
+        args += ["--raster", str(root / "field.tif")]
+        if dem is not None:
+            dem(root / "dem.tif")
+            args += ["--dem", str(root / "dem.tif")]
+        return [*args, "--out", str(root / "out" / "plane.parquet")]
+
+    return build
 
 
 # --- other inputs ---------------------------------------------------------------------
@@ -257,6 +301,24 @@ CASES: dict[str, Case] = {
         _grid("lunar_3km", lamp=_lamp_holes),
         ("4 of 169 cells missing", "max_missing_fraction=0", "raise max_missing_fraction"),
         **LUNAR,
+    ),
+    "catalog entry: centre outside the raster": Case(
+        _entry_grid({"centre": {"x_m": 0.0, "y_m": 0.0}}),
+        ("centre (0, 0) m lies outside", "field.tif", "choose a centre inside it"),
+    ),
+    "catalog entry: raster without a CRS and none given": Case(
+        _entry_grid({}, field=_plane_without_crs),
+        ("field.tif has no CRS and none is configured", "give its catalog entry a crs"),
+    ),
+    "catalog entry: a band that does not exist": Case(
+        _entry_grid({"band": 2}),
+        ("has 1 band(s), band 2 does not exist", "set band to one between 1 and 1"),
+    ),
+    "catalog entry: DEM not covering the crop": Case(
+        _entry_grid(
+            {"dem": "dem.tif", "centre": {"x_m": 11_950.0, "y_m": 18_500.0}}, dem=_dem_west_half
+        ),
+        ("dem.tif does not cover 55 of 121 cells of the crop", "use a DEM that covers"),
     ),
     "DEM source without a CRS (derive-dem)": Case(
         lambda root: [
