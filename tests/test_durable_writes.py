@@ -120,6 +120,13 @@ COMMANDS: dict[str, tuple[str, Callable[[dict[str, Path], Path], list[str]]]] = 
         "surfaces.png",
         lambda i, out: ["plot", "surfaces", "--database", str(i["database"]), "--out", str(out)],
     ),
+    "query": (
+        "trials.csv",
+        lambda i, out: [
+            "query", "--database", str(i["database"]), "--format", "csv", "--out", str(out),
+            "SELECT * FROM trials",
+        ],
+    ),
     "derive-dem": (
         "dem.tif",
         lambda i, out: ["derive-dem", "--source", str(i["elevation"]), "--out", str(out)],
