@@ -8,13 +8,14 @@ URL and `GPAL_RAW_MIRROR`, and writes nothing.
 
 from __future__ import annotations
 
+import hashlib
 from pathlib import Path
 
 import pytest
 import yaml
 from workflow_runs import REPO, copy_workflow, snakemake
 
-from gpal.raw import source_problem
+from gpal.raw import obtain, source_problem
 
 UNREACHABLE = "http://127.0.0.1:9/{name}"  # the discard port: connection refused at once
 
@@ -77,3 +78,24 @@ def test_run_without_mirror_or_network_stops_at_the_first_raw_input(tmp_path: Pa
         assert needle in last, last
     assert not (workdir / "data").exists() and not (workdir / "results").exists()
     assert not any((workdir / ".snakemake" / "locks").glob("*")), "the lock must be released"
+
+
+def test_a_verified_file_survives_its_deletion_and_a_corrupt_mirror(tmp_path: Path) -> None:
+    """Snakemake deletes a job's output before rerunning it; a rerun of `obtain-raw` from a
+    mirror whose copy is corrupt still restores the file verified before, bit for bit."""
+    published = b"the published raster\n" * 100
+    digest = hashlib.sha256(published).hexdigest()
+    good, corrupt = tmp_path / "good", tmp_path / "corrupt"
+    good.mkdir()
+    corrupt.mkdir()
+    (good / "a.tif").write_bytes(published)
+    (corrupt / "a.tif").write_bytes(b"not the published raster")
+    dest = tmp_path / "data" / "raw" / "a.tif"
+    obtain("a.tif", digest, dest, mirror=good)
+    dest.unlink()  # as Snakemake does before a forced rerun
+    obtain("a.tif", digest, dest, mirror=corrupt)
+    assert dest.read_bytes() == published
+    dest.unlink()
+    obtain("a.tif", digest, dest, mirror=tmp_path / "no_such_mirror")
+    assert dest.read_bytes() == published
+    assert sorted(p.name for p in dest.parent.iterdir()) == ["a.tif"]

@@ -66,3 +66,21 @@ def test_a_corrupt_mirror_never_deletes_a_verified_raw_file(tiny_run: Path, tmp_
     assert result.returncode == 0, result.stderr[-3000:]
     assert "Nothing to be done" in result.stdout + result.stderr
     assert _raw_digests(workdir) == before
+
+
+def test_a_forced_rerun_from_a_corrupt_mirror_keeps_the_verified_raw_files(
+    tiny_run: Path, tmp_path: Path
+) -> None:
+    """Snakemake deletes an output before it reruns the job (here forced; a changed rule
+    does the same): the verified copies restore the raw files, the corrupt mirror is
+    never used."""
+    workdir = _copy(tiny_run, tmp_path / "forced")
+    before = _raw_digests(workdir)
+    corrupt = tmp_path / "corrupt_mirror"
+    corrupt.mkdir()
+    for name in before:
+        (corrupt / name).write_bytes(b"not the published raster")
+    args = ("-j2", "--forcerun", "obtain_raw", "--until", "obtain_raw")
+    result = snakemake(workdir, *args, mirror=corrupt, check=False)
+    assert result.returncode == 0, result.stderr[-3000:]
+    assert _raw_digests(workdir) == before

@@ -3,6 +3,9 @@
 The mirror is searched recursively by file name, so a copy of the upstream folder
 layout works as is. The file is written atomically to its
 destination only after its SHA-256 matches, so a bad download leaves nothing behind.
+Every verified file is also kept, hard-linked under its checksum, in a hidden folder
+beside its own (:func:`verified_store`), and that copy is used before any mirror: the
+checksum decides whether a file is there, not where it came from.
 """
 
 from __future__ import annotations
@@ -47,6 +50,39 @@ def find_in_mirror(mirror: Path, name: str) -> Path | None:
     """The first file called ``name`` anywhere under ``mirror`` (sorted, so deterministic)."""
     hits = sorted(p for p in Path(mirror).rglob(name) if p.is_file())
     return hits[0] if hits else None
+
+
+def verified_store(dest: Path) -> Path:
+    """The folder keeping every raw file verified into ``dest``'s folder under its
+    SHA-256: ``data/raw/X`` is kept as ``data/.raw.verified/<sha256>``.
+
+    Snakemake deletes a job's output before it reruns the job (a forced rerun, a changed
+    rule), so without this copy a rerun from a corrupt, wrong or missing mirror would
+    lose a file that was already verified. A hard link costs no space.
+    """
+    folder = Path(dest).parent
+    return folder.with_name(f".{folder.name}.verified")
+
+
+def kept_copy(dest: Path, sha256: str) -> Path | None:
+    """The verified copy of ``dest`` with checksum ``sha256``, if kept and still intact."""
+    kept = verified_store(dest) / sha256.lower()
+    return kept if kept.is_file() and sha256_of(kept) == sha256.lower() else None
+
+
+def keep_verified(dest: Path, sha256: str) -> None:
+    """Hard-link the verified file ``dest`` into :func:`verified_store` under its checksum.
+
+    Best effort: where the file system has no hard links the file is simply not kept
+    (it can still be obtained from the mirror or its URL).
+    """
+    kept = verified_store(dest) / sha256.lower()
+    try:
+        kept.parent.mkdir(exist_ok=True)
+        kept.unlink(missing_ok=True)
+        os.link(dest, kept)
+    except OSError:
+        pass
 
 
 def _download(url: str, dest: Path, timeout: float) -> None:
@@ -102,13 +138,16 @@ def obtain(
     url: str | None = None,
     timeout: float = 60.0,
 ) -> str:
-    """Copy ``name`` from ``mirror`` (preferred) or download it from ``url`` into ``dest``.
+    """Copy ``name`` into ``dest`` from its verified copy (:func:`kept_copy`), else from
+    ``mirror``, else download it from ``url``, and keep it (:func:`keep_verified`).
 
-    Returns where the file came from. Raises :class:`RawInputError` if neither source
-    has it or its SHA-256 differs from ``sha256``.
+    Returns where the file came from. Raises :class:`RawInputError` if no source has
+    it or its SHA-256 differs from ``sha256``.
     """
     dest = Path(dest)
-    source = find_in_mirror(mirror, name) if mirror and Path(mirror).is_dir() else None
+    source = kept_copy(dest, sha256)
+    if source is None and mirror and Path(mirror).is_dir():
+        source = find_in_mirror(mirror, name)
     if source is None and not url:
         where = f"mirror {mirror}" if mirror else "no mirror configured"
         raise RawInputError(
@@ -129,4 +168,5 @@ def obtain(
                 f"checksum mismatch for {name} from {origin}: sha256 {actual}, expected "
                 f"{sha256}; replace the file with the published one (see data/README.md)"
             )
+    keep_verified(dest, sha256)
     return origin
