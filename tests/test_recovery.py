@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import hashlib
 import shutil
+from collections.abc import Iterable
 from pathlib import Path
 
 import pytest
@@ -30,6 +31,14 @@ def _raw_digests(workdir: Path) -> dict[str, str]:
         p.name: hashlib.sha256(p.read_bytes()).hexdigest()
         for p in sorted((workdir / "data" / "raw").iterdir())
     }
+
+
+def _corrupt_mirror(folder: Path, names: Iterable[str]) -> Path:
+    """A mirror holding a file of each name that is not the published one."""
+    folder.mkdir()
+    for name in names:
+        (folder / name).write_bytes(b"not the published raster")
+    return folder
 
 
 def test_a_deleted_trace_is_re_made_by_the_next_run(tiny_run: Path, tmp_path: Path) -> None:
@@ -58,10 +67,7 @@ def test_a_moved_mirror_reruns_nothing(tiny_run: Path, tmp_path: Path) -> None:
 def test_a_corrupt_mirror_never_deletes_a_verified_raw_file(tiny_run: Path, tmp_path: Path) -> None:
     workdir = _copy(tiny_run, tmp_path / "corrupt")
     before = _raw_digests(workdir)
-    corrupt = tmp_path / "corrupt_mirror"
-    corrupt.mkdir()
-    for name in before:
-        (corrupt / name).write_bytes(b"not the published raster")
+    corrupt = _corrupt_mirror(tmp_path / "corrupt_mirror", before)
     result = snakemake(workdir, "-j2", mirror=corrupt, check=False)
     assert result.returncode == 0, result.stderr[-3000:]
     assert "Nothing to be done" in result.stdout + result.stderr
@@ -76,10 +82,7 @@ def test_a_forced_rerun_from_a_corrupt_mirror_keeps_the_verified_raw_files(
     never used."""
     workdir = _copy(tiny_run, tmp_path / "forced")
     before = _raw_digests(workdir)
-    corrupt = tmp_path / "corrupt_mirror"
-    corrupt.mkdir()
-    for name in before:
-        (corrupt / name).write_bytes(b"not the published raster")
+    corrupt = _corrupt_mirror(tmp_path / "corrupt_mirror", before)
     args = ("-j2", "--forcerun", "obtain_raw", "--until", "obtain_raw")
     result = snakemake(workdir, *args, mirror=corrupt, check=False)
     assert result.returncode == 0, result.stderr[-3000:]
