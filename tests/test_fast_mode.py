@@ -143,8 +143,8 @@ def test_default_schedule_is_dense_then_geometric_then_widening() -> None:
         dense = list(range(10, settings.dense_until + 1))
         assert refits == [*dense, *_sparse_refits(settings, budget)]
         assert (refits[-1] == budget) == (budget <= settings.final_refit_max)
-    assert _sparse_refits(settings, 221)[:4] == [55, 61, 68, 75]  # every 10 % more data
-    assert _sparse_refits(settings, 1301)[-3:] == [520, 677, 1022]  # widening above 300
+    assert _sparse_refits(settings, 221)[:4] == [105, 111, 117, 123]  # every 5 % more data
+    assert _sparse_refits(settings, 1301)[-3:] == [622, 756, 997]  # widening above 300
     assert all(due_for_refit(n, n - 1, FitSettings(mode="paper")) for n in range(2, 30))
 
 
