@@ -367,20 +367,23 @@ def trial_fit_mode(strategy):
     return fit.get("mode", "paper")
 
 
-def trial_priority(wildcards):
-    """Longest trials first, so that no core idles at the end of a run: a trial's cost
-    grows with its surface's cell count (the budget is a fraction of it)."""
+def surface_cells(surface):
+    """The number of cells of a catalog surface: what a trial's cost grows with (its
+    budget is a fraction of it)."""
     from gpal.surfaces import nominal_cells
 
-    return nominal_cells(CATALOG[wildcards.surface])
+    return nominal_cells(CATALOG[surface])
+
+
+def trial_priority(wildcards):
+    """Longest trials first, so that no core idles at the end of a run."""
+    return surface_cells(wildcards.surface)
 
 
 def data_priority(wildcards):
     """Above every trial's priority: raw files, DEMs and surfaces are built before any
     trial runs, so that the longest trials (which need their surface) can start first."""
-    from gpal.surfaces import nominal_cells
-
-    return 1 + max(nominal_cells(CATALOG[surface]) for surface in config["surfaces"])
+    return 1 + max(surface_cells(surface) for surface in config["surfaces"])
 
 
 def trial_runtime(wildcards, attempt):
