@@ -8,8 +8,6 @@ autograd graph, no GPyTorch call overhead); tests check it reproduces :func:`tra
 
 from __future__ import annotations
 
-import math
-
 import gpytorch
 import torch
 from torch.nn.functional import softplus
@@ -110,19 +108,15 @@ def adam_fit(
 ) -> torch.Tensor:
     """``iterations`` steps of torch.optim.Adam (default betas/eps) from ``raw0``.
 
-    Adam acts element-wise, so one vector of the five raw parameters gives exactly the
-    update the paper's optimiser applies to GPyTorch's four parameter tensors. Nothing
-    here needs autograd, so it runs in inference mode: the same kernels, bit for bit,
-    with less dispatch overhead per operation, which is what a refit at small n is made of.
+    Adam acts element-wise, so one vector of the five raw parameters gets the update the
+    paper's optimiser applies to GPyTorch's four parameter tensors. The closed-form
+    gradient is assigned to the vector's ``.grad``: nothing here needs autograd, so it
+    runs in inference mode, with less dispatch overhead per operation, which is what a
+    refit at small n is made of.
     """
-    beta1, beta2 = ADAM_BETAS
     raw = raw0.clone()
-    exp_avg = torch.zeros_like(raw)
-    exp_avg_sq = torch.zeros_like(raw)
-    for step in range(1, iterations + 1):
-        grad = objective.gradient(raw)
-        exp_avg.mul_(beta1).add_(grad, alpha=1 - beta1)
-        exp_avg_sq.mul_(beta2).addcmul_(grad, grad, value=1 - beta2)
-        denom = (exp_avg_sq.sqrt() / math.sqrt(1 - beta2**step)).add_(ADAM_EPS)
-        raw.addcdiv_(exp_avg, denom, value=-lr / (1 - beta1**step))
+    optimizer = torch.optim.Adam([raw], lr=lr, betas=ADAM_BETAS, eps=ADAM_EPS)
+    for _ in range(iterations):
+        raw.grad = objective.gradient(raw)
+        optimizer.step()
     return raw
