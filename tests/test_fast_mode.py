@@ -111,6 +111,20 @@ def test_adam_fit_is_the_papers_training_loop() -> None:
     np.testing.assert_allclose(raw.numpy(), raw_vector(reference).numpy(), atol=1e-7)
 
 
+def test_adam_fit_is_torch_optim_adam_bit_for_bit() -> None:
+    """The functional update gives exactly the bits of the optimiser class's step."""
+    x, y = _data(20, seed=3)
+    objective = NegativeLogLikelihood(x, y)
+    raw = default_raw_vector().clone()
+    optimizer = torch.optim.Adam([raw], lr=0.1)
+    with torch.inference_mode():
+        for _ in range(25):
+            raw.grad = objective.gradient(raw)
+            optimizer.step()
+    fitted = adam_fit(objective, default_raw_vector(), iterations=25, lr=0.1)
+    assert torch.equal(fitted, raw)
+
+
 def test_fast_trace_has_the_paper_schema_and_row_count(traces: dict[str, pd.DataFrame]) -> None:
     paper, fast = traces["paper"], traces["fast"]
     assert len(fast) == len(paper) == 13

@@ -11,6 +11,7 @@ from __future__ import annotations
 import gpytorch
 import torch
 from torch.nn.functional import softplus
+from torch.optim.adam import adam as torch_adam
 
 from gpal.gp.linalg import TRAIN_JITTER, cholesky_with_jitter, negative_log_likelihood
 from gpal.gp.model import DTYPE, MIN_NOISE, ExactGPModel
@@ -106,17 +107,25 @@ class NegativeLogLikelihood:
 def adam_fit(
     objective: NegativeLogLikelihood, raw0: torch.Tensor, iterations: int, lr: float
 ) -> torch.Tensor:
-    """``iterations`` steps of torch.optim.Adam (default betas/eps) from ``raw0``.
+    """``iterations`` steps of torch's Adam (default betas/eps) from ``raw0``.
 
     Adam acts element-wise, so one vector of the five raw parameters gets the update the
-    paper's optimiser applies to GPyTorch's four parameter tensors. The closed-form
-    gradient is assigned to the vector's ``.grad``: nothing here needs autograd, so it
-    runs in inference mode, with less dispatch overhead per operation, which is what a
-    refit at small n is made of.
+    paper's optimiser applies to GPyTorch's four parameter tensors. The update is
+    ``torch.optim.adam.adam``, the function ``torch.optim.Adam.step`` calls on CPU (its
+    single-tensor path, bit for bit), fed the closed-form gradient. Calling it without
+    the ``Optimizer`` object skips that object's per-step bookkeeping, which small
+    refits feel most (``gpal bench gradient`` times both). Nothing here needs
+    autograd, so it runs in inference mode, with less dispatch overhead per operation,
+    which is what a refit at small n is made of.
     """
     raw = raw0.clone()
-    optimizer = torch.optim.Adam([raw], lr=lr, betas=ADAM_BETAS, eps=ADAM_EPS)
+    exp_avg, exp_avg_sq = torch.zeros_like(raw), torch.zeros_like(raw)
+    step = torch.zeros((), dtype=raw.dtype)
+    beta1, beta2 = ADAM_BETAS
     for _ in range(iterations):
-        raw.grad = objective.gradient(raw)
-        optimizer.step()
+        torch_adam(
+            [raw], [objective.gradient(raw)], [exp_avg], [exp_avg_sq], [], [step],
+            foreach=False, amsgrad=False, beta1=beta1, beta2=beta2, lr=lr,
+            weight_decay=0.0, eps=ADAM_EPS, maximize=False,
+        )  # fmt: skip
     return raw
