@@ -29,8 +29,10 @@ def test_bench_gradient_writes_its_table_and_csv(tmp_path: Path) -> None:
     assert done.returncode == 0, done.stderr
     table = pd.read_csv(out.with_suffix(".csv"))
     assert table["n"].tolist() == [4, 7]
-    assert (table[["closed_form_us", "autograd_us", "baseline_us"]] > 0).all().all()
+    timed = ["closed_form_us", "autograd_us", "baseline_us", "refit_ms", "refit_optimizer_class_ms"]
+    assert (table[timed] > 0).all().all()
     assert (table["max_rel_diff"] <= RTOL).all()
+    assert (table["refit_max_abs_diff"] == 0).all()
     text = out.read_text()
     assert "| n | closed_form_us |" in text and text.count("\n| 4 |") == 1
     assert f"-> {out}" in done.stderr
@@ -56,6 +58,24 @@ def test_disagreeing_gradients_fail_after_writing_the_table(
     with pytest.raises(GradientBenchError, match=r"differ .* at n = 4"):
         run_gradient_bench(out, (4,), min_run_seconds=0.01)
     assert out.with_suffix(".csv").exists()
+
+
+def test_a_refit_that_is_not_torchs_adam_fails_after_writing_the_table(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    def plain_gradient_descent(
+        objective: NegativeLogLikelihood, raw0: torch.Tensor, iterations: int, lr: float
+    ) -> torch.Tensor:
+        raw = raw0.clone()
+        for _ in range(iterations):
+            raw -= lr * objective.gradient(raw)
+        return raw
+
+    monkeypatch.setattr("gpal.benchmarks.gradient.adam_fit", plain_gradient_descent)
+    out = tmp_path / "gradient.md"
+    with pytest.raises(GradientBenchError, match=r"torch.optim.Adam differs .* n = \[4\]"):
+        run_gradient_bench(out, (4,), min_run_seconds=0.01)
+    assert out.exists() and out.with_suffix(".csv").exists()
 
 
 def test_size_beyond_the_grid_is_a_one_line_error(tmp_path: Path) -> None:

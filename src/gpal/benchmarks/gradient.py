@@ -1,10 +1,11 @@
-"""Is the fast fit's closed-form gradient worth its code? Timed against torch autograd.
+"""Are the fast fit's choices worth it? Its gradient against autograd, its Adam call
+against ``torch.optim.Adam``.
 
 The fast fit (:func:`gpal.gp.fit.adam_fit`) evaluates the gradient of
-:class:`gpal.gp.fit.NegativeLogLikelihood` about 100 times per refit. For each
-training-set size the trials see, on the first n cells of a fixed random permutation of
-the parabola grid (truth as targets), at GPyTorch's default raw vector (where every fit
-starts), this measures in one run, one torch thread:
+:class:`gpal.gp.fit.NegativeLogLikelihood` 100 times per refit and hands it to torch's
+Adam update. For each training-set size the trials see, on the first n cells of a fixed
+random permutation of the parabola grid (truth as targets), at GPyTorch's default raw
+vector (where every fit starts), this measures in one run, one torch thread:
 
 - ``closed_form``: :meth:`~gpal.gp.fit.NegativeLogLikelihood.gradient` in inference
   mode, as :func:`~gpal.gp.fit.adam_fit` calls it;
@@ -13,13 +14,19 @@ starts), this measures in one run, one torch thread:
   differentiated by ``backward()``;
 - ``baseline``: :meth:`~gpal.gp.fit.NegativeLogLikelihood.value`, one factorisation
   and solve of the same matrix: the cost no gradient can avoid, measured alongside so
-  that a loaded machine shows up in every column alike.
+  that a loaded machine shows up in every column alike;
+- ``refit``: one whole fast refit, :func:`~gpal.gp.fit.adam_fit` (``torch.optim.adam.adam``
+  called as a function), :data:`REFIT_ITERATIONS` steps;
+- ``refit_optimizer_class``: the same refit through a ``torch.optim.Adam`` object
+  (``.grad`` set, ``step()``), which gives the same bits (``refit_max_abs_diff`` must be
+  0) but pays the object's per-step bookkeeping.
 
 Each time is CPU time of this process (``time.process_time``: the machine may be shared,
 and wall time would count other jobs), the median over :data:`ROUNDS` interleaved
 rounds of ``torch.utils.benchmark.Timer.blocked_autorange`` medians. The two
-gradients must agree to :data:`RTOL` in every entry (``max_rel_diff``); otherwise the
-run fails after writing its table. Writes a Markdown table and a CSV::
+gradients must agree to :data:`RTOL` in every entry (``max_rel_diff``) and the two
+refits bit for bit; otherwise the run fails after writing its table. Writes a
+Markdown table and a CSV::
 
     gpal bench gradient --out results/benchmarks/gradient.md [--sizes 10 25 ...]
 """
@@ -38,8 +45,11 @@ import torch
 from torch.nn.functional import softplus
 from torch.utils.benchmark import Timer
 
-from gpal.gp.fit import NegativeLogLikelihood
+from gpal.files import atomic_path, write_text
+from gpal.gp.fit import NegativeLogLikelihood, adam_fit
 from gpal.gp.model import DTYPE, MIN_NOISE, default_raw_vector
+from gpal.gp.schedule import FitSettings
+from gpal.pages import markdown_table
 from gpal.surfaces import build_surface, load_catalog
 
 #: The training-set sizes of the trials: dense refits, the sparse schedule, the budgets.
@@ -50,10 +60,14 @@ SEED = 0
 #: Timing per function and size, split into ROUNDS interleaved rounds.
 MIN_RUN_SECONDS = 0.5
 ROUNDS = 5
+#: Adam steps and learning rate of one refit: the fast fit's defaults.
+REFIT_ITERATIONS = FitSettings().iterations
+REFIT_LR = FitSettings().lr
 
 
 class GradientBenchError(ValueError):
-    """The closed-form and the autograd gradient disagree, or a size cannot be drawn."""
+    """The closed-form and the autograd gradient disagree, the two refits differ, or a
+    size cannot be drawn."""
 
 
 def parabola_data(n: int, seed: int = SEED) -> tuple[torch.Tensor, torch.Tensor]:
@@ -93,6 +107,19 @@ class AutogradObjective:
         return leaf.grad
 
 
+@torch.inference_mode()
+def refit_with_optimizer_class(
+    objective: NegativeLogLikelihood, raw0: torch.Tensor, iterations: int, lr: float
+) -> torch.Tensor:
+    """:func:`~gpal.gp.fit.adam_fit` written with a ``torch.optim.Adam`` object."""
+    raw = raw0.clone()
+    optimizer = torch.optim.Adam([raw], lr=lr)
+    for _ in range(iterations):
+        raw.grad = objective.gradient(raw)
+        optimizer.step()
+    return raw
+
+
 def _median_seconds(
     functions: dict[str, Callable[[], object]], min_run_seconds: float
 ) -> dict[str, float]:
@@ -116,7 +143,8 @@ def _median_seconds(
 
 
 def measure(n: int, min_run_seconds: float = MIN_RUN_SECONDS) -> dict[str, float]:
-    """One row of the table: the three timings (microseconds) and the gradients' agreement."""
+    """One row of the table: the timings (microseconds for a gradient, milliseconds for a
+    refit), the gradients' agreement and the refits' difference."""
     x, y = parabola_data(n)
     raw = default_raw_vector()
     closed = NegativeLogLikelihood(x, y)
@@ -130,47 +158,59 @@ def measure(n: int, min_run_seconds: float = MIN_RUN_SECONDS) -> dict[str, float
         with torch.inference_mode():
             return closed.value(raw)
 
+    def refit() -> torch.Tensor:
+        return adam_fit(closed, raw, REFIT_ITERATIONS, REFIT_LR)
+
+    def refit_optimizer_class() -> torch.Tensor:
+        return refit_with_optimizer_class(closed, raw, REFIT_ITERATIONS, REFIT_LR)
+
     reference = autograd.gradient(raw)
     rel = (closed_form() - reference).abs() / reference.abs()
     functions = {
         "closed_form_us": closed_form,
         "autograd_us": lambda: autograd.gradient(raw),
         "baseline_us": baseline,
+        "refit_ms": refit,
+        "refit_optimizer_class_ms": refit_optimizer_class,
     }
-    times = {name: 1e6 * s for name, s in _median_seconds(functions, min_run_seconds).items()}
+    seconds = _median_seconds(functions, min_run_seconds)
+    times = {
+        name: (1e3 if name.endswith("_ms") else 1e6) * value for name, value in seconds.items()
+    }
     return {
         "n": n,
         **times,
         "autograd_over_closed_form": times["autograd_us"] / times["closed_form_us"],
+        "optimizer_class_over_refit": times["refit_optimizer_class_ms"] / times["refit_ms"],
         "max_rel_diff": float(rel.max()),
+        "refit_max_abs_diff": float((refit() - refit_optimizer_class()).abs().max()),
     }
 
 
 def markdown(table: pd.DataFrame) -> str:
     """The table with a header saying what was measured and under what load."""
     head = [
-        "# Closed-form gradient against torch autograd",
+        "# The fast fit's gradient and Adam call against the library's",
         "",
         "Median CPU time of one gradient of the fast fit's objective (and of one value, the",
-        "baseline), one torch thread, parabola grid cells, GPyTorch's default raw vector;",
-        f"`max_rel_diff`: the two gradients' largest relative difference (limit {RTOL:g}).",
+        f"baseline), and of one {REFIT_ITERATIONS}-step refit through `torch.optim.adam.adam`",
+        "(`refit_ms`) and through a `torch.optim.Adam` object; one torch thread, parabola",
+        "grid cells, GPyTorch's default raw vector. `max_rel_diff`: the two gradients'",
+        f"largest relative difference (limit {RTOL:g}); `refit_max_abs_diff`: the two",
+        "refits' (limit 0).",
         f"torch {torch.__version__}; load average after the run "
         + ", ".join(f"{v:.2f}" for v in os.getloadavg())
         + ".",
         "",
     ]
-    rows = ["| " + " | ".join(table.columns) + " |", "|" + "---|" * len(table.columns)]
-    for record in table.to_dict(orient="records"):
-        cells = [
-            f"{v:.3g}"
-            if name in ("max_rel_diff", "autograd_over_closed_form")
-            else f"{v:.1f}"
-            if isinstance(v, float)
-            else str(v)
-            for name, v in record.items()
-        ]
-        rows.append("| " + " | ".join(cells) + " |")
-    return "\n".join(head + rows) + "\n"
+    ratios = ("max_rel_diff", "refit_max_abs_diff", "autograd_over_closed_form")
+    shown = table.astype(object)
+    for name in table.columns:
+        if name in ratios or name.endswith("_over_refit"):
+            shown[name] = [f"{v:.3g}" for v in table[name]]
+        elif name != "n":
+            shown[name] = [f"{v:.1f}" for v in table[name]]
+    return "\n".join(head) + markdown_table(shown, compact=True) + "\n"
 
 
 def run(
@@ -178,12 +218,20 @@ def run(
 ) -> pd.DataFrame:
     """Measure every size; write ``out`` (Markdown) and its ``.csv`` sibling.
 
-    Raises :class:`GradientBenchError` after writing if the gradients disagree.
+    Raises :class:`GradientBenchError` after writing if the gradients disagree or the
+    refits differ.
     """
     table = pd.DataFrame([measure(n, min_run_seconds) for n in sizes])
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(markdown(table))
-    table.to_csv(out.with_suffix(".csv"), index=False)
+    write_text(out, markdown(table))
+    with atomic_path(out.with_suffix(".csv")) as tmp:
+        table.to_csv(tmp, index=False)
+    differing = table.loc[table["refit_max_abs_diff"] != 0, "n"].tolist()
+    if differing:
+        raise GradientBenchError(
+            f"the refit through torch.optim.Adam differs from adam_fit at n = {differing}: "
+            "adam_fit no longer calls torch's Adam update as the optimiser class does"
+        )
     worst = table.loc[table["max_rel_diff"].idxmax()]
     if not worst["max_rel_diff"] <= RTOL:
         raise GradientBenchError(
