@@ -3,6 +3,7 @@ is made before it, as one line, and nothing is written; the trace layout is vers
 
 from __future__ import annotations
 
+from dataclasses import fields
 from pathlib import Path
 
 import pyarrow.parquet as pq
@@ -10,6 +11,9 @@ import pytest
 from workflow_runs import copy_workflow, run_gpal, snakemake
 
 from gpal.database import build_database
+from gpal.gp.schedule import FitSettings
+from gpal.settings import settings_json_schema
+from gpal.simulate import TrialConfig
 from gpal.storage import read_metadata
 from gpal.trace_schema import TRACE_SCHEMA_VERSION
 
@@ -147,3 +151,17 @@ def test_config_error_is_one_config_line_that_exits_with_status_1() -> None:
     with pytest.raises(SystemExit) as raised:
         raise config_error("no trial left")
     assert str(raised.value) == "config: no trial left"
+
+
+def test_the_settings_schema_names_exactly_what_a_trial_takes() -> None:
+    """--settings-json's keys come from the schema; they must be TrialConfig's and
+    FitSettings' fields, so that neither side can gain a setting the other refuses."""
+    schema = settings_json_schema()
+    trial_fields = {f.name for f in fields(TrialConfig)} - {
+        "surface",
+        "strategy",
+        "horizon",
+        "seed",
+    }
+    assert set(schema["properties"]) == trial_fields
+    assert set(schema["$defs"]["fit"]["properties"]) == {f.name for f in fields(FitSettings)}

@@ -100,16 +100,44 @@ def check(instance: object, schema: Mapping, prefix: str = "config") -> None:
         raise SettingsError(error_line(errors[0], prefix) + more)
 
 
-def check_trial_settings(settings: Mapping[str, object], prefix: str = "--settings-json") -> None:
-    """Trial settings (any subset of the config's ``trial`` section, plus the one trial's
-    ``budget_samples`` the workflow sets from ``surface_budgets``) against the schema."""
+def settings_json_schema() -> dict:
+    """The schema of one trial's settings (``gpal trial --settings-json``): any subset of
+    the config's ``trial`` section, the one trial's ``budget_samples`` (the workflow sets
+    it from ``surface_budgets``), and the stopping rule ``stop`` with the rules'
+    parameters ``stopping`` (the config's ``stopping.stop`` and ``stopping.rules``)."""
     schema = config_schema()
-    trial = {**schema["properties"]["trial"], "required": [], "$defs": schema["$defs"]}
-    trial["properties"] = {
-        **trial["properties"],
+    stopping = schema["properties"]["stopping"]["properties"]
+    properties = {
+        **schema["properties"]["trial"]["properties"],
         "budget_samples": {"$ref": "#/$defs/budget_samples"},
+        "stop": stopping["stop"],
+        "stopping": stopping["rules"],
     }
-    check(settings, trial, prefix)
+    return {
+        "type": "object",
+        "additionalProperties": False,
+        "properties": properties,
+        "$defs": schema["$defs"],
+    }
+
+
+def check_trial_settings(settings: Mapping[str, object], prefix: str = "--settings-json") -> None:
+    """A trial's settings against :func:`settings_json_schema`."""
+    check(settings, settings_json_schema(), prefix)
+
+
+def check_stopping_settings(
+    settings: Mapping[str, object], prefix: str = "--settings-json"
+) -> None:
+    """A trial's ``stop`` (a rule name or null) and ``stopping`` (the rules' parameters)
+    alone, against their part of :func:`settings_json_schema`."""
+    schema = settings_json_schema()
+    wanted = {
+        "type": "object",
+        "properties": {key: schema["properties"][key] for key in ("stop", "stopping")},
+        "$defs": schema["$defs"],
+    }
+    check({k: v for k, v in settings.items() if k in ("stop", "stopping")}, wanted, prefix)
 
 
 def sample_budget(budget_fraction: float, budget_samples: int | None, cells: int) -> int:
@@ -125,20 +153,3 @@ def check_stopping_section(section: object, prefix: str = "--settings-json") -> 
     """The config's ``stopping`` section (stop, rules, evaluation) against its schema."""
     schema = config_schema()
     check(section, {**schema["properties"]["stopping"], "$defs": schema["$defs"]}, prefix)
-
-
-def check_stopping_settings(
-    settings: Mapping[str, object], prefix: str = "--settings-json"
-) -> None:
-    """A trial's ``stop`` (a rule name or null) and ``stopping`` (the rules' parameters)."""
-    schema = config_schema()
-    section = schema["properties"]["stopping"]
-    wanted = {
-        "type": "object",
-        "properties": {
-            "stop": section["properties"]["stop"],
-            "stopping": section["properties"]["rules"],
-        },
-        "$defs": schema["$defs"],
-    }
-    check({k: v for k, v in settings.items() if k in ("stop", "stopping")}, wanted, prefix)

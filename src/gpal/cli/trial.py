@@ -7,16 +7,16 @@ import argparse
 import json
 import sys
 import time
-from dataclasses import fields, replace
+from dataclasses import replace
 from pathlib import Path
 
 from gpal.cli.common import Subcommands, check_writable, fail
 
 
 def _settings_from_json(text: str | None) -> dict[str, object]:
-    """Trial settings given as JSON: n0, budget_fraction, budget_samples, base_seed,
-    variance_stop, fit, and stop (a stopping rule) with stopping (the rules' parameters)."""
-    from gpal.gp.schedule import FitSettings
+    """Trial settings given as JSON, with its keys (and those of its ``fit``) checked
+    against :func:`gpal.settings.settings_json_schema`; the values are checked later."""
+    from gpal.settings import settings_json_schema
 
     if not text:
         return {}
@@ -26,23 +26,15 @@ def _settings_from_json(text: str | None) -> dict[str, object]:
         fail(f"--settings-json is not valid JSON ({err.msg}): pass a JSON object")
     if not isinstance(settings, dict):
         fail("--settings-json must be a JSON object")
-    allowed = {
-        "n0",
-        "budget_fraction",
-        "budget_samples",
-        "base_seed",
-        "variance_stop",
-        "fit",
-        "stop",
-        "stopping",
-    }
-    unknown = sorted(set(settings) - allowed)
+    schema = settings_json_schema()
+    allowed = sorted(schema["properties"])
+    unknown = sorted(set(settings) - set(allowed))
     if unknown:
-        fail(f"--settings-json has unknown key(s) {unknown}: allowed are {sorted(allowed)}")
+        fail(f"--settings-json has unknown key(s) {unknown}: allowed are {allowed}")
     fit = settings.get("fit", {})
-    fit_names = {f.name for f in fields(FitSettings)}
-    if not isinstance(fit, dict) or set(fit) - fit_names:
-        fail(f"--settings-json 'fit' must be an object with keys among {sorted(fit_names)}")
+    fit_names = sorted(schema["$defs"]["fit"]["properties"])
+    if not isinstance(fit, dict) or set(fit) - set(fit_names):
+        fail(f"--settings-json 'fit' must be an object with keys among {fit_names}")
     return settings
 
 
@@ -149,8 +141,7 @@ def cmd_trial(args: argparse.Namespace) -> None:
         fit=fit,
         **settings,  # type: ignore[arg-type]
     )
-    trial_keys = {k: v for k, v in settings.items() if k not in ("stop", "stopping")}
-    check_trial_settings({**trial_keys, "fit": fit_settings})  # what TrialConfig does not check
+    check_trial_settings({**settings, "fit": fit_settings})  # what TrialConfig does not check
     if (args.shadow_every is None) != (args.shadow_out is None):
         fail("--shadow-every and --shadow-out go together: give both or neither")
     if args.shadow_every is not None:
