@@ -254,7 +254,8 @@ def _dem_on_lamp_grid(path: Path, lamp: _Lamp) -> np.ndarray:
     except _READ_ERRORS as exc:
         raise RasterError(
             f"DEM {path} cannot be resampled onto the LAMP grid ({_one_line(exc)}): "
-            "check that the DEM CRS and lamp_crs describe the same body and projection"
+            "check that the DEM's CRS and the LAMP catalog entry's crs describe the same body "
+            "and projection"
         ) from exc
     return out
 
@@ -271,7 +272,7 @@ def _check_overlap(path: Path, dem: np.ndarray, transform: Affine, crs: CRS, lam
     except _READ_ERRORS as exc:
         raise RasterError(
             f"DEM {path} footprint cannot be transformed to the LAMP CRS ({_one_line(exc)}): "
-            "check the DEM CRS and lamp_crs"
+            "check the DEM's CRS and the LAMP catalog entry's crs"
         ) from exc
     h, w = lamp.values.shape
     ll, lt = lamp.transform @ (0, 0)
@@ -281,7 +282,7 @@ def _check_overlap(path: Path, dem: np.ndarray, transform: Affine, crs: CRS, lam
         raise RasterError(
             f"DEM {path} (x {dl:.0f}..{dr:.0f} m, y {db:.0f}..{dt:.0f} m) does not overlap "
             f"LAMP raster {lamp.path} (x {lx0:.0f}..{lx1:.0f} m, y {ly0:.0f}..{ly1:.0f} m): "
-            "use a DEM of the same site and check lamp_crs"
+            "use a DEM of the same site and check the LAMP catalog entry's crs"
         )
 
 
