@@ -8,7 +8,7 @@ from pathlib import Path
 import pandas as pd
 
 from gpal.database_read import connect_read_only
-from gpal.files import atomic_path, write_text
+from gpal.files import write_csv, write_text
 from gpal.pages import markdown_table
 
 #: A minimal style for the exported HTML tables (read inside ``snakemake --report``).
@@ -52,8 +52,7 @@ def export_summary(database: Path, out_dir: Path) -> list[Path]:
     written = []
     for name, frame in frames.items():
         csv_path = out_dir / f"{name}.csv"
-        with atomic_path(csv_path) as tmp:
-            frame.to_csv(tmp, index=False)
+        write_csv(frame, csv_path)
         html_path = out_dir / f"{name}.html"
         write_text(html_path, html_table_page(frame, f"{name} table", EXPORTS[name][1]))
         written += [csv_path, html_path]

@@ -21,7 +21,7 @@ import pandas as pd
 from gpal.causes import CAUSES
 from gpal.checks import NOT, NOT_RUN, PARTLY, REPRODUCED, Results, explain, verdict_row
 from gpal.database_read import connect_read_only
-from gpal.files import atomic_path, write_text
+from gpal.files import write_csv, write_text
 from gpal.followup_claims import FINDINGS, METRICS, POLICIES, SQUARED_STEP, label
 from gpal.horizons import horizon_key
 from gpal.pages import Part, markdown, render_html
@@ -133,6 +133,5 @@ def write_followup(
     write_text(out_md, markdown(parts))
     if out_html is not None:
         write_text(out_html, render_html(parts, "Follow-up study", Path(out_md).parent))
-    with atomic_path(out_csv) as tmp:
-        findings.to_csv(tmp, index=False)
+    write_csv(findings, out_csv)
     write_text(out_headline, "\n".join(lines) + "\n")

@@ -18,7 +18,7 @@ import pandas as pd
 from gpal.causes import CAUSES
 from gpal.checks import NOT, NOT_RUN, PARTLY, REPRODUCED, Config
 from gpal.database_read import connect_read_only
-from gpal.files import atomic_path, write_text
+from gpal.files import write_csv, write_text
 from gpal.pages import Part, markdown, render_html
 from gpal.paper_claims import SURFACE_TITLES
 from gpal.reproduction import evaluate, run_facts, truth_free
@@ -162,6 +162,5 @@ def write_report(
         write_text(out_html, render_html(parts, "Reproduction report", Path(out_md).parent))
     if out_facts is not None:
         write_text(out_facts, json.dumps(facts, indent=2, sort_keys=True) + "\n")
-    with atomic_path(out_csv) as tmp:
-        claims.to_csv(tmp, index=False)
+    write_csv(claims, out_csv)
     write_text(out_headline, "\n".join(lines) + "\n")

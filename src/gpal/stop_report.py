@@ -15,7 +15,7 @@ from pathlib import Path
 import pandas as pd
 
 from gpal.database_read import connect_read_only
-from gpal.files import atomic_path, write_text
+from gpal.files import write_csv, write_text
 from gpal.pages import Part, markdown
 from gpal.reproduction import run_facts
 from gpal.stop_evaluation import (
@@ -215,8 +215,7 @@ def write_stopping_report(
     ]
     write_text(out_md, markdown(parts))
     for frame, path in ((per_surface, out_csv), (evaluation.outcomes, out_trials)):
-        with atomic_path(Path(path)) as tmp:
-            frame.to_csv(tmp, index=False)
+        write_csv(frame, Path(path))
     plot_lag_excess(evaluation, figure)
     return evaluation
 

@@ -32,13 +32,8 @@ from gpal.benchmarks.fit_traces import (
     read_tables,
 )
 from gpal.benchmarks.old_rule import self_check
-from gpal.files import atomic_path, write_text
+from gpal.files import write_csv, write_text
 from gpal.metrics import MIN_SETTLED
-
-
-def write_csv(frame: pd.DataFrame, path: Path) -> None:
-    with atomic_path(path) as tmp:
-        frame.to_csv(tmp, index=False)
 
 
 def run(

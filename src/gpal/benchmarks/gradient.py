@@ -45,7 +45,7 @@ import torch
 from torch.nn.functional import softplus
 from torch.utils.benchmark import Timer
 
-from gpal.files import atomic_path, write_text
+from gpal.files import write_csv, write_text
 from gpal.gp.fit import NegativeLogLikelihood, adam_fit
 from gpal.gp.model import DTYPE, MIN_NOISE, default_raw_vector
 from gpal.gp.schedule import FitSettings
@@ -224,8 +224,7 @@ def run(
     table = pd.DataFrame([measure(n, min_run_seconds) for n in sizes])
     out.parent.mkdir(parents=True, exist_ok=True)
     write_text(out, markdown(table))
-    with atomic_path(out.with_suffix(".csv")) as tmp:
-        table.to_csv(tmp, index=False)
+    write_csv(table, out.with_suffix(".csv"))
     differing = table.loc[table["refit_max_abs_diff"] != 0, "n"].tolist()
     if differing:
         raise GradientBenchError(
