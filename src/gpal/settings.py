@@ -9,6 +9,7 @@ checked to be finite. A failure is one line naming the key and the fix.
 
 from __future__ import annotations
 
+import copy
 import math
 from collections.abc import Iterable, Mapping
 from functools import cache
@@ -25,13 +26,15 @@ class SettingsError(ValueError):
 
 
 @cache
-def _schema_text() -> str:
-    return CONFIG_SCHEMA_FILE.read_text()
+def _parsed_schema() -> dict:
+    """The schema file, parsed once per process (about 30 ms; a trial checks it thrice)."""
+    return yaml.safe_load(CONFIG_SCHEMA_FILE.read_text())
 
 
 def config_schema(surface_names: Iterable[str] = ()) -> dict:
-    """The config schema, with the allowed surface names (from the surface catalog)."""
-    schema = yaml.safe_load(_schema_text())
+    """The config schema, with the allowed surface names (from the surface catalog): a
+    fresh copy, which the caller may change."""
+    schema = copy.deepcopy(_parsed_schema())
     names = sorted(surface_names)
     if names:
         schema["$defs"]["surface"]["enum"] = names
