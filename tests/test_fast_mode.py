@@ -27,6 +27,7 @@ from gpal.benchmarks import (
     speed_analysis,
     speed_report,
 )
+from gpal.benchmarks.gradient import refit_with_optimizer_class
 from gpal.gp.fit import NegativeLogLikelihood, adam_fit, train
 from gpal.gp.learner import Learner
 from gpal.gp.model import DTYPE, default_raw_vector, load_raw_vector, new_model, raw_vector
@@ -115,14 +116,8 @@ def test_adam_fit_is_torch_optim_adam_bit_for_bit() -> None:
     """The functional update gives exactly the bits of the optimiser class's step."""
     x, y = _data(20, seed=3)
     objective = NegativeLogLikelihood(x, y)
-    raw = default_raw_vector().clone()
-    optimizer = torch.optim.Adam([raw], lr=0.1)
-    with torch.inference_mode():
-        for _ in range(25):
-            raw.grad = objective.gradient(raw)
-            optimizer.step()
-    fitted = adam_fit(objective, default_raw_vector(), iterations=25, lr=0.1)
-    assert torch.equal(fitted, raw)
+    reference = refit_with_optimizer_class(objective, default_raw_vector(), 25, 0.1)
+    assert torch.equal(adam_fit(objective, default_raw_vector(), iterations=25, lr=0.1), reference)
 
 
 def test_fast_trace_has_the_paper_schema_and_row_count(traces: dict[str, pd.DataFrame]) -> None:

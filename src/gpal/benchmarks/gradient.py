@@ -203,14 +203,11 @@ def markdown(table: pd.DataFrame) -> str:
         + ".",
         "",
     ]
-    ratios = ("max_rel_diff", "refit_max_abs_diff", "autograd_over_closed_form")
     shown = table.astype(object)
     for name in table.columns:
-        if name in ratios or name.endswith("_over_refit"):
-            shown[name] = [f"{v:.3g}" for v in table[name]]
-        elif name != "n":
+        if name.endswith(("_us", "_ms")):  # times to 0.1; ratios and differences to 3 digits
             shown[name] = [f"{v:.1f}" for v in table[name]]
-    return "\n".join(head) + markdown_table(shown, compact=True) + "\n"
+    return "\n".join(head) + markdown_table(shown, floatfmt=".3g", compact=True) + "\n"
 
 
 def run(
