@@ -35,6 +35,7 @@ include: "workflow/rules/report.smk"
 include: "workflow/rules/followup.smk"
 include: "workflow/rules/benchmarks.smk"
 include: "workflow/rules/stopping.smk"
+include: "workflow/rules/reference.smk"
 
 
 rule all:

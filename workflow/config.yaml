@@ -1,11 +1,12 @@
 # gpal default experiment: the paper's grid (Akemoto & Zhu), 192 trials.
 # Every key is validated against src/gpal/config.schema.yaml.
 
-# Local folder searched recursively for the raw files by name (skipped if absent);
+# Local folder searched recursively for the raw files by name (skipped if absent;
+# ../shared holds data/ and the authors' scripts in reference/);
 # files it lacks are downloaded from their upstream URL. Relative to the repository.
 # Override with --config raw_mirror=DIR or the GPAL_RAW_MIRROR
 # environment variable (e.g. GPAL_RAW_MIRROR=../shared/data).
-raw_mirror: "../shared/data"
+raw_mirror: "../shared"
 
 raw_files:
   Shoemaker_250mLAMP-OnOffRatio.tif:
@@ -14,6 +15,20 @@ raw_files:
   height_rg.png:
     sha256: 3b72f67c0a35832604eb79583709dd4ad46ebf7765282762ce0c410d88b6fb8f
     url: https://raw.githubusercontent.com/Official-MoonDao/MoonDAO/8e4a3d7decae971ebc5ab2c897358010e246a990/ui/public/moonbase/southpole/height_rg.png
+  # The authors' follow-up scripts, run unchanged by target `reference` (docs/reference.md;
+  # their code, not gpal's), and the ice raster their lunar runs open.
+  conventional_unconstrained_AL.py:
+    sha256: 414ae447beccac35cd77e79be2f6a431e2aecf863437fc93ac15b221194018be
+    url: https://raw.githubusercontent.com/xfyna/Action_Cost_AL/dfe0d0a5731b5ede750d0bcf4f65e879e600ad2d/conventional_unconstrained_AL.py
+  distance-constrained_AL.py:
+    sha256: f5390d5acbf77f2f01f3dc9226bacd3e38324331cb36e9ed2892a38a0033451c
+    url: https://raw.githubusercontent.com/xfyna/Action_Cost_AL/dfe0d0a5731b5ede750d0bcf4f65e879e600ad2d/distance-constrained_AL.py
+  distance-normalized_AL.py:
+    sha256: 501f8460a74b7c74299a458d4693152ec11af24a37cc4d7d7ac7a30fe5cee996
+    url: https://raw.githubusercontent.com/xfyna/Action_Cost_AL/dfe0d0a5731b5ede750d0bcf4f65e879e600ad2d/distance-normalized_AL.py
+  Shoemaker_280mIceExposures.tif:
+    sha256: b351cdfe120baefea8f91cd1707833662033e36c541972a9f57d08f2426428e1
+    url: https://raw.githubusercontent.com/xfyna/AL-BNN-GP/71c274bca437f0e573a5f891dfc980d2ed31e388/Shoemaker_280mIceExposures.tif
 
 # DEMs decoded from raw files by rule derive_dem into data/derived/<key>, float32 metres
 # (nodata -9999): metres = stored * scale + offset. Surfaces name them by key.
@@ -89,6 +104,17 @@ strategies:
 
 metrics:
   min_settled: 10
+
+# The authors' follow-up scripts run beside gpal (target `reference`, not part of `all`;
+# docs/reference.md): each script once per surface and seed, unchanged, seeded, plotting
+# off; gpal's run of the same design is the follow-up study's (gpal_results).
+reference:
+  surfaces: [parabola_uniform, townsend_coarse_uniform, lunar_6km_uniform]
+  seeds: 10
+  stall_seconds: 20
+  plotting: false
+  max_iterations: null
+  gpal_results: results/followup
 
 # Stopping rules: when a rover could stop, from what it measured alone (never the truth).
 # `snakemake -j2 stopping` applies every rule to every trace of the run and writes

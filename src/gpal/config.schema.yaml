@@ -144,6 +144,31 @@ properties:
             items: {type: string, pattern: "^([1-9][0-9]*|global)$"}
           seeds: {type: array, items: {type: integer, minimum: 0}}
           every: {type: integer, minimum: 1}
+  reference:
+    type: object
+    additionalProperties: false
+    required: [surfaces, seeds, stall_seconds, plotting, gpal_results]
+    description: the authors' scripts run beside gpal (target reference, docs/reference.md)
+    properties:
+      surfaces:
+        type: array
+        minItems: 1
+        uniqueItems: true
+        items: {enum: [parabola_uniform, townsend_coarse_uniform, lunar_6km_uniform]}
+        description: gpal surfaces whose twins the follow-up scripts run
+      seeds: {type: integer, minimum: 1, description: "seeds 0..seeds-1 of every script"}
+      stall_seconds:
+        type: number
+        exclusiveMinimum: 0
+        description: a policy without a new model for this long ends as a stall (D6)
+      plotting: {type: boolean, description: "keep the scripts' per-step figures (D14)"}
+      max_iterations:
+        type: ["integer", "null"]
+        minimum: 1
+        description: cap on the scripts' loop length (short test runs; null = theirs)
+      gpal_results:
+        type: string
+        description: results folder of gpal's run of the same design (config_followup.yaml)
   metrics:
     type: object
     additionalProperties: false

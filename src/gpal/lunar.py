@@ -380,3 +380,12 @@ def _assemble(
         centre_xy_m=(float(cx), float(cy)),
         crs_wkt=lamp.crs.to_wkt(),
     )
+
+
+def dem_on_lamp_grid(
+    lamp_path: Path, dem_path: Path, lamp_crs: str | None, band: int = 1
+) -> tuple[np.ndarray, Affine, np.ndarray]:
+    """The DEM (metres, NaN = missing) resampled onto the LAMP raster's grid as the crop
+    sees it, with the LAMP grid's transform and its values (NaN = missing)."""
+    lamp = _read_lamp(Path(lamp_path), lamp_crs, band)
+    return _dem_on_lamp_grid(Path(dem_path), lamp), lamp.transform, lamp.values

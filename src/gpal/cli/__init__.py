@@ -3,7 +3,8 @@
 Only this package touches argv, paths and exit codes. Every known failure is a
 one-line message on stderr naming the problem and the fix, with exit status 2
 (:data:`EXIT_USAGE`), and nothing is written. Each topic module adds its subcommands
-(:mod:`.trial`, :mod:`.data`, :mod:`.database`, :mod:`.reports`, :mod:`.bench`);
+(:mod:`.trial`, :mod:`.data`, :mod:`.database`, :mod:`.reports`, :mod:`.bench`,
+:mod:`.reference`);
 :func:`build_parser` lists them in the order ``gpal --help`` shows.
 """
 
@@ -12,7 +13,7 @@ from __future__ import annotations
 import sys
 from collections.abc import Sequence
 
-from gpal.cli import bench, data, database, reports, trial
+from gpal.cli import bench, data, database, reference, reports, trial
 from gpal.cli.common import EXIT_USAGE, Parser, fail
 from gpal.cli.plugins import load_plugins
 
@@ -33,6 +34,8 @@ SUBCOMMANDS = (
     database.add_query,
     bench.add_bench,
     data.add_check_traces,
+    reference.add_reference_trial,
+    reference.add_reference_dem,
 )
 
 

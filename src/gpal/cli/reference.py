@@ -1,0 +1,178 @@
+"""The reference subcommands: `gpal reference-trial` (one run of an authors' script, read
+into gpal traces) and `gpal reference-dem` (the stand-in for the 5 m DEM the lunar
+scripts open)."""
+
+from __future__ import annotations
+
+import argparse
+import shutil
+import sys
+import tempfile
+from pathlib import Path
+
+from gpal.cli.common import Subcommands, check_writable, fail
+
+
+def _policy_outputs(pairs: list[str], suffixes: list[str]) -> dict[str, Path]:
+    outputs: dict[str, Path] = {}
+    for pair in pairs:
+        suffix, sep, path = pair.partition("=")
+        if not sep or suffix not in suffixes:
+            fail(f"--trace {pair!r}: give SUFFIX=PATH with SUFFIX one of {suffixes}")
+        outputs[suffix] = Path(path)
+    missing = sorted(set(suffixes) - set(outputs))
+    if missing:
+        fail(f"no --trace for the script's policies {missing}: give one SUFFIX=PATH each")
+    return outputs
+
+
+def cmd_reference_trial(args: argparse.Namespace) -> None:
+    from gpal.raw import sha256_of
+    from gpal.reference.harness import run_script
+    from gpal.reference.reader import cell_map, n0_of, policy_trace
+    from gpal.reference.scripts import LUNAR_INPUTS, SURFACE_ARGUMENT, script
+    from gpal.seeding import stream
+    from gpal.storage import read_surface, write_trace
+
+    spec = script(args.script)
+    suffixes = [p.suffix for p in spec.policies]
+    outputs = _policy_outputs(args.trace, suffixes)
+    for path in outputs.values():
+        check_writable(path)
+    surface = read_surface(Path(args.surface_file))
+    if surface.name not in SURFACE_ARGUMENT:
+        fail(
+            f"surface {surface.name!r} has no twin in the authors' scripts: use one of "
+            f"{sorted(SURFACE_ARGUMENT)}"
+        )
+    argument = SURFACE_ARGUMENT[surface.name]
+    inputs = dict(pair.partition("=")[::2] for pair in args.input)
+    if argument == "Lunar":
+        missing = sorted(set(LUNAR_INPUTS.values()) - set(inputs))
+        if missing:
+            fail(f"a lunar run needs --input {' '.join(f'{m}=PATH' for m in missing)}")
+    script_file = Path(args.script_file)
+    if not script_file.is_file():
+        fail(f"script {script_file} is missing: obtain it with `gpal obtain-raw`")
+    seed_int = int(stream(args.base_seed, surface.name, args.seed, "authors").integers(2**31))
+    say = lambda message: print(f"{args.script} {surface.name} seed {args.seed}: {message}",  # noqa: E731
+                                file=sys.stderr, flush=True)  # fmt: skip
+    say(f"running {spec.file} {argument} (plotting {'on' if args.plotting else 'off'})")
+    scratch = Path(tempfile.mkdtemp(prefix="gpal-reference-", dir=args.scratch))
+    try:
+        workdir = scratch / "run"
+        workdir.mkdir()
+        (scratch / "GPAL").mkdir()
+        for name, role in LUNAR_INPUTS.items():
+            if role in inputs:
+                (workdir / name).symlink_to(Path(inputs[role]).resolve())
+        run = run_script(
+            script_file,
+            [spec.file, argument, f"seed{args.seed}"],
+            workdir,
+            suffixes,
+            seed=seed_int,
+            stall_seconds=args.stall_seconds,
+            plotting=args.plotting,
+            progress=say,
+            max_iterations=args.max_iterations,
+        )
+        logs = list((scratch / "GPAL").glob("*/log.txt"))
+        if args.script_log and logs:
+            shutil.copyfile(logs[0], args.script_log)
+    finally:
+        shutil.rmtree(scratch, ignore_errors=True)
+    cells = cell_map(run, surface)
+    digest = sha256_of(script_file)
+    for policy in spec.policies:
+        done = run.policies[policy.suffix]
+        trace = policy_trace(run, policy, surface, args.seed, cells)
+        n0 = n0_of(run, policy.suffix)
+        config = {
+            "surface": surface.name,
+            "strategy": policy.strategy,
+            "horizon": policy.horizon,
+            "seed": args.seed,
+            "base_seed": args.base_seed,
+            "n0": n0,
+            "budget_fraction": None,
+            "budget_samples": n0 + run.planned_samples,
+            "variance_stop": None,
+            "fit": {"mode": "authors"},
+            "surface_info": surface.describe(),
+            "implementation": "authors",
+            "reference": {
+                "script": args.script,
+                "file": spec.file,
+                "repository": spec.repository,
+                "sha256": digest,
+                "policy": policy.label,
+                "suffix": policy.suffix,
+                "python_seed": seed_int,
+                "stall_seconds": args.stall_seconds,
+                "plotting": args.plotting,
+                "max_iterations": args.max_iterations,
+                "end": done.end,
+                "samples": len(done.order),
+                "cpu_seconds": done.cpu_seconds,
+                "wall_seconds": done.wall_seconds,
+                "script_cpu_seconds": run.cpu_seconds,
+                "script_rmse": done.script_rmse,
+            },
+        }
+        write_trace(trace, outputs[policy.suffix], config)
+        say(
+            f"{policy.label} ({policy.strategy} {policy.horizon}): {len(done.order)} samples, "
+            f"{done.end}, {done.cpu_seconds:.1f} CPU s"
+        )
+
+
+def cmd_reference_dem(args: argparse.Namespace) -> None:
+    from gpal.reference.standin import write_standin_dem
+
+    check_writable(Path(args.out))
+    shape = write_standin_dem(Path(args.lamp), Path(args.dem), args.crs, Path(args.out))
+    print(f"stand-in 5 m DEM {shape[0]} x {shape[1]} px -> {args.out}", file=sys.stderr)
+
+
+def add_reference_trial(sub: Subcommands) -> None:
+    """`gpal reference-trial`."""
+    ref = sub.add_parser(
+        "reference-trial",
+        help="run one of the authors' scripts (unchanged) and read it into gpal traces",
+    )
+    ref.add_argument("--script", required=True, help="conventional, constrained or normalized")
+    ref.add_argument("--script-file", required=True, help="the verified script (obtain-raw)")
+    ref.add_argument("--surface-file", required=True, help="gpal's surface of the same grid")
+    ref.add_argument("--seed", type=int, required=True, help="trial seed")
+    ref.add_argument("--base-seed", type=int, default=0, help="study base seed")
+    ref.add_argument(
+        "--input", action="append", default=[], help="ROLE=PATH of a lunar raster (lamp, ice, dem)"
+    )
+    ref.add_argument(
+        "--trace", action="append", default=[], required=True,
+        help="SUFFIX=PATH: where the trace of the script's policy SUFFIX goes (one per policy)",
+    )  # fmt: skip
+    ref.add_argument(
+        "--stall-seconds", type=float, default=20.0,
+        help="end a policy after this long without a new model (D6; default 20)",
+    )  # fmt: skip
+    ref.add_argument("--plotting", action="store_true", help="keep the per-step figures (D14)")
+    ref.add_argument(
+        "--max-iterations", type=int, help="cap the script's loop (short test runs only)"
+    )
+    ref.add_argument("--script-log", help="copy the script's own log.txt here")
+    ref.add_argument("--scratch", help="folder for the run's working folder (default: system tmp)")
+    ref.set_defaults(func=cmd_reference_trial)
+
+
+def add_reference_dem(sub: Subcommands) -> None:
+    """`gpal reference-dem`."""
+    dem = sub.add_parser(
+        "reference-dem", help="make the stand-in for the 5 m DEM the authors' lunar scripts open"
+    )
+    dem.add_argument("--lamp", required=True, help="the LAMP raster")
+    dem.add_argument("--dem", required=True, help="gpal's DEM GeoTIFF (metres)")
+    dem.add_argument("--crs", required=True, help="the LAMP raster's CRS (PROJ string)")
+    dem.add_argument("--out", required=True)
+    dem.set_defaults(func=cmd_reference_dem)

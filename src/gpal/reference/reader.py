@@ -1,0 +1,170 @@
+"""Turn what a run of the authors' script left (:class:`~.harness.ScriptRun`) into one gpal
+trace per policy, on gpal's grid of the same surface.
+
+Every column is computed by gpal's definitions from the script's own samples and
+models: ``rmse_true`` is the RMSE of the script's posterior mean over all valid cells
+against the noiseless truth, distances are Euclidean steps along the script's sample
+order, and so on (docs/reference.md). The script's own RMSE per model (over unvisited
+cells, D3) is kept in the metadata beside it. A row has model columns when the script
+fitted a model on exactly the samples up to it; the script never fits one on its last
+sample, so that row has none. Signals gpal computes and the scripts do not (LOO RMSE,
+NLL, jitter, fit time, hyperparameter change, one-step-ahead NLPD) are null.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pandas as pd
+
+from gpal.reference.harness import ModelRecord, PolicyRun, ScriptRun
+from gpal.reference.scripts import Policy
+from gpal.surfaces import Surface
+
+IMPLEMENTATION = "authors"
+#: Trace columns a reference trace leaves null even where the script fitted a model.
+NOT_COMPUTED = ("loo_rmse", "nll", "jitter", "fit_seconds", "hp_change", "nlpd_ahead")
+
+
+class ReferenceReadError(ValueError):
+    """The script's run does not match gpal's surface; one line naming the mismatch."""
+
+
+def cell_map(run: ScriptRun, surface: Surface, tolerance: float = 1e-6) -> np.ndarray:
+    """gpal's cell for each of the script's cells, matched by coordinates (the script's
+    lunar grid is centred on its crop centre, gpal's is not: the corners are aligned),
+    and checked: the script's noiseless truth must be gpal's at every matched cell."""
+    ours = surface.grid.coords
+    dx = surface.grid.dx
+    shift = ours.min(axis=0) - run.coords.min(axis=0)
+    lattice = {tuple(k): cell for cell, k in enumerate(np.rint(ours / dx).astype(np.int64))}
+    keys = np.rint((run.coords + shift) / dx).astype(np.int64)
+    off_lattice = np.abs((run.coords + shift) / dx - keys).max(initial=0.0)
+    cells = np.array([lattice.get(tuple(k), -1) for k in keys])
+    if off_lattice > 1e-6 or (cells < 0).any() or len(set(cells)) != len(cells):
+        raise ReferenceReadError(
+            f"the script's grid ({len(cells)} cells) is not gpal's grid of {surface.name} "
+            f"({surface.size} cells, dx {dx}): run the script's surface on its gpal twin"
+        )
+    truth = surface.truth[cells]
+    scale = max(float(np.nanmax(np.abs(surface.truth))), 1.0)
+    worst = float(np.nanmax(np.abs(truth - run.truth)))
+    if not worst <= tolerance * scale:
+        raise ReferenceReadError(
+            f"the script's truth differs from gpal's {surface.name} by up to {worst:.3g} at "
+            "matched cells: the script ran another surface (check the crop and the DEM)"
+        )
+    return cells
+
+
+def _models_by_size(run: ScriptRun, suffix: str) -> dict[int, tuple[ModelRecord, float]]:
+    """The policy's last model for each training-set size, with the seconds until the
+    script's next model (its step time)."""
+    records = run.models
+    out: dict[int, tuple[ModelRecord, float]] = {}
+    for k, record in enumerate(records):
+        if record.policy != suffix or record.mean is None:
+            continue
+        end = records[k + 1].created if k + 1 < len(records) else record.created
+        out[record.n_train] = (record, max(end - record.created, 0.0))
+    return out
+
+
+def _rmse(a: np.ndarray, b: np.ndarray) -> float | None:
+    return float(np.sqrt(np.mean((a - b) ** 2))) if a.size else None
+
+
+def policy_trace(
+    run: ScriptRun, policy: Policy, surface: Surface, seed: int, cells: np.ndarray
+) -> pd.DataFrame:
+    """One policy's samples as a gpal trace (rows in the script's sample order)."""
+    done: PolicyRun = run.policies[policy.suffix]
+    order = np.asarray(done.order, dtype=np.int64)
+    ours = cells[order]
+    # the script's cells in gpal's order, to lay its per-cell vectors onto gpal's grid
+    script_of = np.full(surface.size, -1, dtype=np.int64)
+    script_of[cells] = np.arange(cells.size)
+    valid = np.isfinite(surface.truth)
+    on_grid = script_of[valid]
+    truth = surface.truth[valid]
+    targets = done.targets[on_grid]
+    models = _models_by_size(run, policy.suffix)
+    horizon = None if policy.horizon == "global" else int(policy.horizon)
+    coords = surface.grid.coords
+    elevation = surface.elevation
+    rows: list[dict[str, object]] = []
+    distance_cum = distance_3d = 0.0
+    previous_mean: np.ndarray | None = None
+    n0 = min(models) if models else len(order)
+    for step, cell in enumerate(ours):
+        step_length = 0.0
+        if step:
+            step_length = float(np.hypot(*(coords[cell] - coords[ours[step - 1]])))
+            if elevation is not None:
+                rise = elevation[cell] - elevation[ours[step - 1]]
+                distance_3d += math.hypot(step_length, rise)
+        distance_cum += step_length
+        row: dict[str, object] = {
+            "surface": surface.name,
+            "strategy": policy.strategy,
+            "horizon": policy.horizon,
+            "seed": seed,
+            "step": step,
+            "phase": "init" if step < n0 else "explore",
+            "cell": int(cell),
+            "x1": float(coords[cell, 0]),
+            "x2": float(coords[cell, 1]),
+            "y_obs": float(done.targets[order[step]]),
+            "y_true": float(surface.truth[cell]),
+            "distance": step_length,
+            "distance_cum": distance_cum,
+            "distance_3d_cum": distance_3d if elevation is not None else None,
+            "refit": False,
+            "step_seconds": 0.0,
+        }
+        if step + 1 in models:
+            record, seconds = models[step + 1]
+            mean = record.mean[on_grid]  # type: ignore[index]
+            variance = record.variance[on_grid]  # type: ignore[index]
+            visited = np.zeros(surface.size, dtype=bool)
+            visited[ours[: step + 1]] = True
+            unvisited = ~visited[valid]
+            local = np.zeros(surface.size, dtype=bool)
+            local[surface.grid.within(int(cell), horizon)] = True
+            local = local[valid]
+            argmin = int(np.flatnonzero(valid)[int(np.argmin(mean))])
+            row |= {
+                "rmse_true": _rmse(mean, truth),
+                "rmse_obs": _rmse(mean, targets),
+                "rmse_local": _rmse(mean[local], truth[local]),
+                "rmse_unvisited": _rmse(mean[unvisited], truth[unvisited]),
+                "var_mean": float(variance.mean()),
+                "var_max": float(variance.max()),
+                "var_mean_local": float(variance[local].mean()),
+                "var_max_local": float(variance[local].max()),
+                "mean_change": None
+                if previous_mean is None
+                else float(np.sqrt(np.mean((mean - previous_mean) ** 2))),
+                **record.hyper,
+                "refit": True,
+                "pred_argmin_cell": argmin,
+                "pred_argmin_x1": float(coords[argmin, 0]),
+                "pred_argmin_x2": float(coords[argmin, 1]),
+                "step_seconds": seconds,
+            }
+            previous_mean = mean
+        rows.append(row)
+    if rows:
+        rows[-1]["stop_reason"] = done.end if done.end in ("budget", "stall") else "error"
+    frame = pd.DataFrame(rows)
+    for name in NOT_COMPUTED:
+        frame[name] = None
+    return frame
+
+
+def n0_of(run: ScriptRun, suffix: str) -> int:
+    """The policy's initial samples: the size of its first model's training set (the
+    scripts de-duplicate their 11-cell walk, D5, so it varies by seed)."""
+    sizes = [m.n_train for m in run.models if m.policy == suffix]
+    return min(sizes) if sizes else len(run.policies[suffix].order)

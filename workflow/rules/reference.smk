@@ -1,0 +1,142 @@
+"""The authors' follow-up scripts as a reference implementation (docs/reference.md).
+
+Target `reference` (not part of `all`): each script runs once per (surface, seed),
+unchanged and seeded, through `gpal reference-trial`, which writes one gpal trace per
+policy the script runs; then a database of those traces, and the comparison with
+gpal's run of the same design.
+"""
+
+from functools import partial
+
+from gpal.reference.scripts import LUNAR_INPUTS, SCRIPTS, SURFACE_ARGUMENT
+
+REFERENCE = config["reference"]
+REFERENCE_TRACE = in_results(
+    "reference/traces/surface={surface}/strategy={strategy}/horizon={horizon}/seed={seed}.parquet"
+)
+REFERENCE_DATABASE = in_results("reference/gpal.duckdb")
+STANDIN_DEM = "data/reference/Shoemaker_5mDEM_standin.tif"
+LUNAR_TWIN = "lunar_6km_uniform"
+
+
+def reference_trace(policy):
+    """A policy's trace pattern, with surface and seed left as wildcards."""
+    return REFERENCE_TRACE.replace("{strategy}", policy.strategy).replace(
+        "{horizon}", policy.horizon
+    )
+
+
+def reference_traces():
+    return [
+        reference_trace(policy).format(surface=surface, seed=seed)
+        for spec in SCRIPTS.values()
+        for policy in spec.policies
+        for surface in REFERENCE["surfaces"]
+        for seed in range(REFERENCE["seeds"])
+    ]
+
+
+def reference_inputs(spec, wildcards):
+    """The verified script, gpal's surface, and on the lunar surface its rasters."""
+    inputs = {"script": RAW.format(name=spec.file), "surface": SURFACE_FILE.format(**wildcards)}
+    if SURFACE_ARGUMENT[wildcards.surface] == "Lunar":
+        entry = CATALOG[LUNAR_TWIN]
+        inputs |= {
+            "lamp": raster_path(entry.raster_file),
+            "ice": RAW.format(name="Shoemaker_280mIceExposures.tif"),
+            "dem": STANDIN_DEM,
+        }
+    return inputs
+
+
+def reference_flags(spec, wildcards, input, output):
+    flags = [f"--trace {p.suffix}={output[p.suffix]}" for p in spec.policies]
+    flags += [f"--input {role}={input[role]}" for role in LUNAR_INPUTS.values() if role in input.keys()]
+    flags += [f"--stall-seconds {REFERENCE['stall_seconds']}", f"--base-seed {config['trial']['base_seed']}"]
+    if REFERENCE["plotting"]:
+        flags.append("--plotting")
+    if REFERENCE.get("max_iterations"):
+        flags.append(f"--max-iterations {REFERENCE['max_iterations']}")
+    return " ".join(flags)
+
+
+def reference_priority(wildcards):
+    """Seed by seed, so that an interrupted run has every script at its first seeds."""
+    return 1000 - int(wildcards.seed)
+
+
+rule reference_dem:
+    input:
+        lamp=raster_path(CATALOG[LUNAR_TWIN].raster_file),
+        dem=raster_path(CATALOG[LUNAR_TWIN].dem_file),
+    output:
+        dem=STANDIN_DEM,
+    conda:
+        ENV
+    log:
+        in_results("logs/reference_dem.log"),
+    threads: 1
+    priority: data_priority
+    resources:
+        mem_mb=2000,
+        runtime=15,
+    params:
+        crs=CATALOG[LUNAR_TWIN].raster_crs,
+    shell:
+        "gpal reference-dem --lamp {input.lamp} --dem {input.dem} --crs {params.crs:q}"
+        " --out {output.dem} 2> {log}"
+
+
+for _name, _spec in SCRIPTS.items():
+
+    rule:
+        name:
+            f"reference_{_name}"
+        input:
+            unpack(partial(reference_inputs, _spec)),
+        output:
+            **{p.suffix: reference_trace(p) for p in _spec.policies},
+        conda:
+            ENV
+        log:
+            in_results(f"logs/reference/{_name}/surface={{surface}}/seed={{seed}}.log"),
+        threads: 1
+        priority: reference_priority
+        resources:
+            mem_mb=lambda wildcards: 6000 if SURFACE_ARGUMENT[wildcards.surface] == "Lunar" else 1500,
+            runtime=60,
+        wildcard_constraints:
+            surface="|".join(SURFACE_ARGUMENT),
+            seed=r"\d+",
+        params:
+            script=_name,
+            flags=partial(reference_flags, _spec),
+        shell:
+            "OMP_NUM_THREADS=1 MKL_NUM_THREADS=1 gpal reference-trial --script {params.script}"
+            " --script-file {input.script} --surface-file {input.surface} --seed {wildcards.seed}"
+            " {params.flags} 2> {log}"
+
+
+rule reference_database:
+    input:
+        traces=reference_traces(),
+        surfaces=expand(SURFACE_FILE, surface=REFERENCE["surfaces"]),
+    output:
+        database=REFERENCE_DATABASE,
+    conda:
+        ENV
+    log:
+        in_results("logs/reference_database.log"),
+    threads: 1
+    resources:
+        mem_mb=3000,
+        runtime=30,
+    shell:
+        "gpal build-db --traces {input.traces} --surfaces {input.surfaces}"
+        " --out {output.database} 2> {log}"
+
+
+rule reference:
+    default_target: False
+    input:
+        rules.reference_database.output,
