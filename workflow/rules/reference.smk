@@ -1,9 +1,10 @@
 """The authors' follow-up scripts as a reference implementation (docs/reference.md).
 
 Target `reference` (not part of `all`): each script runs once per (surface, seed),
-unchanged and seeded, through `gpal reference-trial`, which writes one gpal trace per
-policy the script runs; then a database of those traces, and the comparison with
-gpal's run of the same design.
+unchanged and seeded, through `gpal reference-trial`, which keeps what the run left as a
+run record; `gpal reference-read` turns a record into one gpal trace per policy the
+script runs (cheap, so a reader change reruns no script); then a database of those
+traces, and the comparison with gpal's run of the same design.
 """
 
 from functools import partial
@@ -14,6 +15,7 @@ REFERENCE = config["reference"]
 REFERENCE_TRACE = in_results(
     "reference/traces/surface={surface}/strategy={strategy}/horizon={horizon}/seed={seed}.parquet"
 )
+REFERENCE_RECORD = in_results("reference/runs/script={script}/surface={surface}/seed={seed}.npz")
 REFERENCE_DATABASE = in_results("reference/gpal.duckdb")
 STANDIN_DEM = "data/reference/Shoemaker_5mDEM_standin.tif"
 LUNAR_TWIN = "lunar_6km_uniform"
@@ -36,9 +38,12 @@ def reference_traces():
     ]
 
 
-def reference_inputs(spec, wildcards):
+def reference_inputs(wildcards):
     """The verified script, gpal's surface, and on the lunar surface its rasters."""
-    inputs = {"script": RAW.format(name=spec.file), "surface": SURFACE_FILE.format(**wildcards)}
+    inputs = {
+        "script": RAW.format(name=SCRIPTS[wildcards.script].file),
+        "surface": SURFACE_FILE.format(surface=wildcards.surface),
+    }
     if SURFACE_ARGUMENT[wildcards.surface] == "Lunar":
         entry = CATALOG[LUNAR_TWIN]
         inputs |= {
@@ -49,15 +54,18 @@ def reference_inputs(spec, wildcards):
     return inputs
 
 
-def reference_flags(spec, wildcards, input, output):
-    flags = [f"--trace {p.suffix}={output[p.suffix]}" for p in spec.policies]
-    flags += [f"--input {role}={input[role]}" for role in LUNAR_INPUTS.values() if role in input.keys()]
+def reference_flags(wildcards, input):
+    flags = [f"--input {role}={input[role]}" for role in LUNAR_INPUTS.values() if role in input.keys()]
     flags += [f"--stall-seconds {REFERENCE['stall_seconds']}", f"--base-seed {config['trial']['base_seed']}"]
     if REFERENCE["plotting"]:
         flags.append("--plotting")
     if REFERENCE.get("max_iterations"):
         flags.append(f"--max-iterations {REFERENCE['max_iterations']}")
     return " ".join(flags)
+
+
+def reference_trace_flags(spec, wildcards, output):
+    return " ".join(f"--trace {p.suffix}={output[p.suffix]}" for p in spec.policies)
 
 
 def reference_priority(wildcards):
@@ -87,34 +95,58 @@ rule reference_dem:
         " --out {output.dem} 2> {log}"
 
 
+rule reference_run:
+    input:
+        unpack(reference_inputs),
+    output:
+        record=REFERENCE_RECORD,
+    conda:
+        ENV
+    log:
+        in_results("logs/reference/script={script}/surface={surface}/seed={seed}.log"),
+    threads: 1
+    priority: reference_priority
+    resources:
+        mem_mb=lambda wildcards: 6000 if SURFACE_ARGUMENT[wildcards.surface] == "Lunar" else 1500,
+        runtime=60,
+    wildcard_constraints:
+        script="|".join(SCRIPTS),
+        surface="|".join(SURFACE_ARGUMENT),
+        seed=r"\d+",
+    params:
+        flags=reference_flags,
+    shell:
+        "OMP_NUM_THREADS=1 MKL_NUM_THREADS=1 gpal reference-trial --script {wildcards.script}"
+        " --script-file {input.script} --surface-file {input.surface} --seed {wildcards.seed}"
+        " {params.flags} --record {output.record} 2> {log}"
+
+
 for _name, _spec in SCRIPTS.items():
 
     rule:
         name:
-            f"reference_{_name}"
+            f"reference_read_{_name}"
         input:
-            unpack(partial(reference_inputs, _spec)),
+            record=REFERENCE_RECORD.replace("{script}", _name),
+            surface=SURFACE_FILE,
         output:
             **{p.suffix: reference_trace(p) for p in _spec.policies},
         conda:
             ENV
         log:
-            in_results(f"logs/reference/{_name}/surface={{surface}}/seed={{seed}}.log"),
+            in_results(f"logs/reference_read/script={_name}/surface={{surface}}/seed={{seed}}.log"),
         threads: 1
-        priority: reference_priority
         resources:
-            mem_mb=lambda wildcards: 6000 if SURFACE_ARGUMENT[wildcards.surface] == "Lunar" else 1500,
-            runtime=60,
+            mem_mb=1000,
+            runtime=5,
         wildcard_constraints:
             surface="|".join(SURFACE_ARGUMENT),
             seed=r"\d+",
         params:
-            script=_name,
-            flags=partial(reference_flags, _spec),
+            traces=partial(reference_trace_flags, _spec),
         shell:
-            "OMP_NUM_THREADS=1 MKL_NUM_THREADS=1 gpal reference-trial --script {params.script}"
-            " --script-file {input.script} --surface-file {input.surface} --seed {wildcards.seed}"
-            " {params.flags} 2> {log}"
+            "gpal reference-read --record {input.record} --surface-file {input.surface}"
+            " {params.traces} 2> {log}"
 
 
 rule reference_database:

@@ -35,6 +35,7 @@ SUBCOMMANDS = (
     bench.add_bench,
     data.add_check_traces,
     reference.add_reference_trial,
+    reference.add_reference_read,
     reference.add_reference_dem,
 )
 

@@ -1,6 +1,6 @@
-"""The reference subcommands: `gpal reference-trial` (one run of an authors' script, read
-into gpal traces) and `gpal reference-dem` (the stand-in for the 5 m DEM the lunar
-scripts open)."""
+"""The reference subcommands: `gpal reference-trial` (one run of an authors' script, kept
+as a run record), `gpal reference-read` (a run record into gpal traces) and
+`gpal reference-dem` (the stand-in for the 5 m DEM the lunar scripts open)."""
 
 from __future__ import annotations
 
@@ -28,17 +28,13 @@ def _policy_outputs(pairs: list[str], suffixes: list[str]) -> dict[str, Path]:
 
 def cmd_reference_trial(args: argparse.Namespace) -> None:
     from gpal.raw import sha256_of
-    from gpal.reference.harness import run_script
-    from gpal.reference.reader import cell_map, n0_of, policy_trace
+    from gpal.reference.harness import run_script, save_run
     from gpal.reference.scripts import LUNAR_INPUTS, SURFACE_ARGUMENT, script
     from gpal.seeding import stream
-    from gpal.storage import read_surface, write_trace
+    from gpal.storage import read_surface
 
     spec = script(args.script)
-    suffixes = [p.suffix for p in spec.policies]
-    outputs = _policy_outputs(args.trace, suffixes)
-    for path in outputs.values():
-        check_writable(path)
+    check_writable(Path(args.record))
     surface = read_surface(Path(args.surface_file))
     if surface.name not in SURFACE_ARGUMENT:
         fail(
@@ -55,8 +51,12 @@ def cmd_reference_trial(args: argparse.Namespace) -> None:
     if not script_file.is_file():
         fail(f"script {script_file} is missing: obtain it with `gpal obtain-raw`")
     seed_int = int(stream(args.base_seed, surface.name, args.seed, "authors").integers(2**31))
-    say = lambda message: print(f"{args.script} {surface.name} seed {args.seed}: {message}",  # noqa: E731
-                                file=sys.stderr, flush=True)  # fmt: skip
+
+    def say(message: str) -> None:
+        print(
+            f"{args.script} {surface.name} seed {args.seed}: {message}", file=sys.stderr, flush=True
+        )
+
     say(f"running {spec.file} {argument} (plotting {'on' if args.plotting else 'off'})")
     scratch = Path(tempfile.mkdtemp(prefix="gpal-reference-", dir=args.scratch))
     try:
@@ -70,7 +70,7 @@ def cmd_reference_trial(args: argparse.Namespace) -> None:
             script_file,
             [spec.file, argument, f"seed{args.seed}"],
             workdir,
-            suffixes,
+            [p.suffix for p in spec.policies],
             seed=seed_int,
             stall_seconds=args.stall_seconds,
             plotting=args.plotting,
@@ -82,49 +82,44 @@ def cmd_reference_trial(args: argparse.Namespace) -> None:
             shutil.copyfile(logs[0], args.script_log)
     finally:
         shutil.rmtree(scratch, ignore_errors=True)
-    cells = cell_map(run, surface)
-    digest = sha256_of(script_file)
+    about = {
+        "script": args.script,
+        "file": spec.file,
+        "repository": spec.repository,
+        "sha256": sha256_of(script_file),
+        "argv": [spec.file, argument],
+        "surface": surface.name,
+        "seed": args.seed,
+        "base_seed": args.base_seed,
+        "python_seed": seed_int,
+        "stall_seconds": args.stall_seconds,
+        "plotting": args.plotting,
+        "max_iterations": args.max_iterations,
+    }
+    save_run(run, Path(args.record), about)
     for policy in spec.policies:
         done = run.policies[policy.suffix]
-        trace = policy_trace(run, policy, surface, args.seed, cells)
-        n0 = n0_of(run, policy.suffix)
-        config = {
-            "surface": surface.name,
-            "strategy": policy.strategy,
-            "horizon": policy.horizon,
-            "seed": args.seed,
-            "base_seed": args.base_seed,
-            "n0": n0,
-            "budget_fraction": None,
-            "budget_samples": n0 + run.planned_samples,
-            "variance_stop": None,
-            "fit": {"mode": "authors"},
-            "surface_info": surface.describe(),
-            "implementation": "authors",
-            "reference": {
-                "script": args.script,
-                "file": spec.file,
-                "repository": spec.repository,
-                "sha256": digest,
-                "policy": policy.label,
-                "suffix": policy.suffix,
-                "python_seed": seed_int,
-                "stall_seconds": args.stall_seconds,
-                "plotting": args.plotting,
-                "max_iterations": args.max_iterations,
-                "end": done.end,
-                "samples": len(done.order),
-                "cpu_seconds": done.cpu_seconds,
-                "wall_seconds": done.wall_seconds,
-                "script_cpu_seconds": run.cpu_seconds,
-                "script_rmse": done.script_rmse,
-            },
-        }
-        write_trace(trace, outputs[policy.suffix], config)
         say(
             f"{policy.label} ({policy.strategy} {policy.horizon}): {len(done.order)} samples, "
             f"{done.end}, {done.cpu_seconds:.1f} CPU s"
         )
+
+
+def cmd_reference_read(args: argparse.Namespace) -> None:
+    from gpal.reference.harness import load_run
+    from gpal.reference.reader import reference_traces
+    from gpal.reference.scripts import script
+    from gpal.storage import read_surface, write_trace
+
+    run, about = load_run(Path(args.record))
+    spec = script(str(about["script"]))
+    outputs = _policy_outputs(args.trace, [p.suffix for p in spec.policies])
+    for path in outputs.values():
+        check_writable(path)
+    surface = read_surface(Path(args.surface_file))
+    for suffix, (trace, config) in reference_traces(run, about, spec, surface).items():
+        write_trace(trace, outputs[suffix], config)
+    print(f"{args.record}: {len(outputs)} trace(s) of {spec.file}", file=sys.stderr)
 
 
 def cmd_reference_dem(args: argparse.Namespace) -> None:
@@ -149,10 +144,7 @@ def add_reference_trial(sub: Subcommands) -> None:
     ref.add_argument(
         "--input", action="append", default=[], help="ROLE=PATH of a lunar raster (lamp, ice, dem)"
     )
-    ref.add_argument(
-        "--trace", action="append", default=[], required=True,
-        help="SUFFIX=PATH: where the trace of the script's policy SUFFIX goes (one per policy)",
-    )  # fmt: skip
+    ref.add_argument("--record", required=True, help="where the run record (.npz) goes")
     ref.add_argument(
         "--stall-seconds", type=float, default=20.0,
         help="end a policy after this long without a new model (D6; default 20)",
@@ -164,6 +156,20 @@ def add_reference_trial(sub: Subcommands) -> None:
     ref.add_argument("--script-log", help="copy the script's own log.txt here")
     ref.add_argument("--scratch", help="folder for the run's working folder (default: system tmp)")
     ref.set_defaults(func=cmd_reference_trial)
+
+
+def add_reference_read(sub: Subcommands) -> None:
+    """`gpal reference-read`."""
+    read = sub.add_parser(
+        "reference-read", help="turn a run record of an authors' script into gpal traces"
+    )
+    read.add_argument("--record", required=True, help="run record of `gpal reference-trial`")
+    read.add_argument("--surface-file", required=True, help="gpal's surface of the same grid")
+    read.add_argument(
+        "--trace", action="append", default=[], required=True,
+        help="SUFFIX=PATH: where the trace of the script's policy SUFFIX goes (one per policy)",
+    )  # fmt: skip
+    read.set_defaults(func=cmd_reference_read)
 
 
 def add_reference_dem(sub: Subcommands) -> None:

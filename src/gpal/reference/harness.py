@@ -377,3 +377,106 @@ def run_script(
         cpu_seconds=time.process_time() - started_cpu,
         wall_seconds=time.monotonic() - started_wall,
     )
+
+
+# --- the run record: what a run left, saved so that reading it needs no rerun ----------
+
+#: Version of the run-record layout (:func:`save_run`).
+RECORD_VERSION = 1
+HYPER_NAMES = ("constant", "noise", "outputscale", "lengthscale1", "lengthscale2")
+
+
+def save_run(run: ScriptRun, path: Path, about: dict[str, object]) -> None:
+    """Write ``run`` (and ``about``: which script, seed and options) to one compressed
+    ``.npz`` file, atomically: arrays as arrays, the rest as one JSON string."""
+    import json
+
+    from gpal.files import atomic_path
+
+    models = [m for m in run.models if m.mean is not None]
+    meta = {
+        "version": RECORD_VERSION,
+        "about": about,
+        "planned_samples": run.planned_samples,
+        "cpu_seconds": run.cpu_seconds,
+        "wall_seconds": run.wall_seconds,
+        "policies": {
+            s: {
+                "order": p.order,
+                "script_rmse": p.script_rmse,
+                "end": p.end,
+                "cpu_seconds": p.cpu_seconds,
+                "wall_seconds": p.wall_seconds,
+            }
+            for s, p in run.policies.items()
+        },
+        "model_policy": [m.policy for m in models],
+    }
+    arrays = {
+        "coords": run.coords,
+        "truth": run.truth,
+        "observed": run.observed,
+        "model_n_train": np.array([m.n_train for m in models], dtype=np.int64),
+        "model_created": np.array([m.created for m in models], dtype=np.float64),
+        "model_mean": np.array([m.mean for m in models], dtype=np.float64).reshape(len(models), -1),
+        "model_variance": np.array([m.variance for m in models], dtype=np.float64).reshape(
+            len(models), -1
+        ),
+        "model_hyper": np.array(
+            [[m.hyper.get(k, np.nan) for k in HYPER_NAMES] for m in models], dtype=np.float64
+        ).reshape(len(models), len(HYPER_NAMES)),
+        **{f"targets_{s}": p.targets for s, p in run.policies.items()},
+    }
+    with atomic_path(Path(path)) as tmp, open(tmp, "wb") as handle:
+        np.savez_compressed(handle, meta=np.array(json.dumps(meta)), **arrays)
+
+
+def load_run(path: Path) -> tuple[ScriptRun, dict[str, object]]:
+    """Read a run record written by :func:`save_run`; its ``about`` beside it."""
+    import json
+
+    try:
+        with np.load(Path(path), allow_pickle=False) as data:
+            arrays = {k: data[k] for k in data.files}
+    except (OSError, ValueError) as err:
+        raise ReferenceRunError(f"run record {path} is unreadable ({err}): rerun its job") from None
+    meta = json.loads(str(arrays["meta"]))
+    if meta.get("version") != RECORD_VERSION:
+        raise ReferenceRunError(
+            f"run record {path} has layout version {meta.get('version')}, this gpal reads "
+            f"{RECORD_VERSION}: rerun its job"
+        )
+    models = [
+        ModelRecord(
+            policy=policy,
+            n_train=int(n),
+            created=float(created),
+            mean=mean,
+            variance=variance,
+            hyper=dict(zip(HYPER_NAMES, map(float, hyper), strict=True)),
+        )
+        for policy, n, created, mean, variance, hyper in zip(
+            meta["model_policy"],
+            arrays["model_n_train"],
+            arrays["model_created"],
+            arrays["model_mean"],
+            arrays["model_variance"],
+            arrays["model_hyper"],
+            strict=True,
+        )
+    ]
+    policies = {
+        s: PolicyRun(suffix=s, targets=arrays[f"targets_{s}"], **p)
+        for s, p in meta["policies"].items()
+    }
+    run = ScriptRun(
+        coords=arrays["coords"],
+        truth=arrays["truth"],
+        observed=arrays["observed"],
+        policies=policies,
+        models=models,
+        planned_samples=int(meta["planned_samples"]),
+        cpu_seconds=float(meta["cpu_seconds"]),
+        wall_seconds=float(meta["wall_seconds"]),
+    )
+    return run, meta["about"]

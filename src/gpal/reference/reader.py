@@ -19,7 +19,7 @@ import numpy as np
 import pandas as pd
 
 from gpal.reference.harness import ModelRecord, PolicyRun, ScriptRun
-from gpal.reference.scripts import Policy
+from gpal.reference.scripts import Policy, Script
 from gpal.surfaces import Surface
 
 IMPLEMENTATION = "authors"
@@ -168,3 +168,43 @@ def n0_of(run: ScriptRun, suffix: str) -> int:
     scripts de-duplicate their 11-cell walk, D5, so it varies by seed)."""
     sizes = [m.n_train for m in run.models if m.policy == suffix]
     return min(sizes) if sizes else len(run.policies[suffix].order)
+
+
+def reference_traces(
+    run: ScriptRun, about: dict[str, object], spec: Script, surface: Surface
+) -> dict[str, tuple[pd.DataFrame, dict[str, object]]]:
+    """Per policy suffix, its trace and the trial settings stored with it: the keys, n0
+    and budget as the script ran them, and what ran (``implementation: authors``)."""
+    cells = cell_map(run, surface)
+    seed = int(about["seed"])  # type: ignore[call-overload]
+    out = {}
+    for policy in spec.policies:
+        done = run.policies[policy.suffix]
+        n0 = n0_of(run, policy.suffix)
+        config = {
+            "surface": surface.name,
+            "strategy": policy.strategy,
+            "horizon": policy.horizon,
+            "seed": seed,
+            "base_seed": about["base_seed"],
+            "n0": n0,
+            "budget_fraction": None,
+            "budget_samples": n0 + run.planned_samples,
+            "variance_stop": None,
+            "fit": {"mode": IMPLEMENTATION},
+            "surface_info": surface.describe(),
+            "implementation": IMPLEMENTATION,
+            "reference": {
+                **about,
+                "policy": policy.label,
+                "suffix": policy.suffix,
+                "end": done.end,
+                "samples": len(done.order),
+                "cpu_seconds": done.cpu_seconds,
+                "wall_seconds": done.wall_seconds,
+                "script_cpu_seconds": run.cpu_seconds,
+                "script_rmse": done.script_rmse,
+            },
+        }
+        out[policy.suffix] = (policy_trace(run, policy, surface, seed, cells), config)
+    return out
