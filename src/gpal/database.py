@@ -33,7 +33,7 @@ from gpal.metrics import MIN_SETTLED, SurfaceFacts, metrics_table, trial_metrics
 from gpal.settings import sample_budget
 from gpal.storage import TraceError, read_metadata, read_surface, read_trace
 from gpal.surfaces import Surface
-from gpal.trace_schema import KEY_COLUMNS
+from gpal.trace_schema import GPAL, KEY_COLUMNS
 
 
 def surface_facts(surface: Surface) -> SurfaceFacts:
@@ -106,6 +106,9 @@ def _trial_row(path: Path, meta: dict) -> dict[str, object]:
     fit = config.get("fit", {})
     return {
         **{key: config.get(key) for key in KEY_COLUMNS},
+        # which code ran the trial: gpal, or the authors' scripts (gpal.reference); traces
+        # written before the key existed are gpal's
+        "implementation": config.get("implementation", GPAL),
         "fit_mode": fit.get("mode"),
         "fit_settings": str(fit),
         "base_seed": config.get("base_seed"),

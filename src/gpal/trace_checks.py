@@ -9,7 +9,7 @@ import numpy as np
 import pyarrow as pa
 
 from gpal.storage import TraceError, read_metadata, read_table
-from gpal.trace_schema import TRACE_SCHEMA
+from gpal.trace_schema import AUTHORS, NOT_COMPUTED_BY_AUTHORS, TRACE_SCHEMA
 
 #: Model columns that may be null after the first model: no DEM on the flat benchmarks,
 #: no unvisited cell left once every cell is visited, signals that compare with a
@@ -61,6 +61,16 @@ def _nonsense(table: pa.Table, path: Path) -> list[str]:
     return found
 
 
+def _may_be_null(path: Path) -> tuple[frozenset[str], bool]:
+    """Columns that may be null after the first model, and whether rows without a model
+    are allowed: an authors' trace (:mod:`gpal.reference`) leaves gpal's own signals null
+    and has no model on its last sample (the scripts never fit one there)."""
+    config = read_metadata(path).get("gpal.trial_config", {})
+    if isinstance(config, dict) and config.get("implementation") == AUTHORS:
+        return MAY_BE_NULL | set(NOT_COMPUTED_BY_AUTHORS), True
+    return MAY_BE_NULL, False
+
+
 def trace_problem(path: Path) -> str | None:
     """What is wrong with a trace file, in one line with the fix, or None if nothing is.
 
@@ -77,8 +87,11 @@ def trace_problem(path: Path) -> str | None:
     except TraceError as err:
         return str(err)
     steps = table.column("step").to_numpy()
-    fitted = np.flatnonzero(table.column("rmse_true").is_valid().to_numpy(zero_copy_only=False))
+    modelled = table.column("rmse_true").is_valid().to_numpy(zero_copy_only=False)
+    fitted = np.flatnonzero(modelled)
     first = int(fitted[0]) if fitted.size else len(steps)
+    may_be_null, unmodelled_rows = _may_be_null(Path(path))
+    checked = modelled[first:] if unmodelled_rows else np.ones(len(steps) - first, dtype=bool)
     found: list[str] = []  # one phrase per bad column
     for field in TRACE_SCHEMA:
         column = table.column(field.name)
@@ -91,8 +104,8 @@ def trace_problem(path: Path) -> str | None:
                     f"first at step {steps[hits[0]]}"
                 )
                 continue
-        if field.nullable and field.name not in MAY_BE_NULL:
-            null = column.is_null().to_numpy(zero_copy_only=False)[first:]
+        if field.nullable and field.name not in may_be_null:
+            null = column.is_null().to_numpy(zero_copy_only=False)[first:] & checked
             if null.any():
                 found.append(
                     f"column {field.name} is null after the first model "

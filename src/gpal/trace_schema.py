@@ -23,6 +23,14 @@ ADDED_IN_VERSION: dict[int, tuple[str, ...]] = {
     2: ("mean_change", "hp_change", "nlpd_ahead", "stop_reason"),
 }
 
+#: Which code ran a trial, as its trial config's key ``implementation`` says: gpal, or the
+#: authors' scripts run by :mod:`gpal.reference`. A trace without the key is gpal's.
+GPAL, AUTHORS = "gpal", "authors"
+#: Columns an authors' trace leaves null even where the script fitted a model: signals
+#: gpal computes and the scripts do not. The scripts also fit no model on their last
+#: sample, so that row has no model columns.
+NOT_COMPUTED_BY_AUTHORS = ("loo_rmse", "nll", "jitter", "fit_seconds", "hp_change", "nlpd_ahead")
+
 TRACE_SCHEMA = pa.schema(
     [
         pa.field("surface", pa.string(), nullable=False),

@@ -21,10 +21,7 @@ import pandas as pd
 from gpal.reference.harness import ModelRecord, PolicyRun, ScriptRun
 from gpal.reference.scripts import Policy, Script
 from gpal.surfaces import Surface
-
-IMPLEMENTATION = "authors"
-#: Trace columns a reference trace leaves null even where the script fitted a model.
-NOT_COMPUTED = ("loo_rmse", "nll", "jitter", "fit_seconds", "hp_change", "nlpd_ahead")
+from gpal.trace_schema import AUTHORS, NOT_COMPUTED_BY_AUTHORS
 
 
 class ReferenceReadError(ValueError):
@@ -158,7 +155,7 @@ def policy_trace(
     if rows:
         rows[-1]["stop_reason"] = done.end if done.end in ("budget", "stall") else "error"
     frame = pd.DataFrame(rows)
-    for name in NOT_COMPUTED:
+    for name in NOT_COMPUTED_BY_AUTHORS:
         frame[name] = None
     return frame
 
@@ -191,9 +188,9 @@ def reference_traces(
             "budget_fraction": None,
             "budget_samples": n0 + run.planned_samples,
             "variance_stop": None,
-            "fit": {"mode": IMPLEMENTATION},
+            "fit": {"mode": AUTHORS},
             "surface_info": surface.describe(),
-            "implementation": IMPLEMENTATION,
+            "implementation": AUTHORS,
             "reference": {
                 **about,
                 "policy": policy.label,

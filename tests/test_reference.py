@@ -1,0 +1,223 @@
+"""The reference implementation: the harness that runs the authors' scripts unchanged
+(statement by statement, seeded, its models observed, a stalled policy ended), the run
+record, the reader into gpal traces, the stand-in DEM, and one short pipeline run of the
+real scripts from the shared mirror."""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from gpal.grid import Grid
+from gpal.reference.harness import load_run, run_script, save_run, statement_policy
+from gpal.reference.reader import ReferenceReadError, cell_map, policy_trace, reference_traces
+from gpal.reference.scripts import Policy, Script
+from gpal.reference.standin import FACTOR, NODATA, standin_values
+from gpal.surfaces import Surface
+
+#: A script shaped like the authors': module-level state with one-letter suffixes, a GP
+#: per sample, and policy a's loop spinning forever once no cell is left (their D6).
+FAKE_SCRIPT = """
+import random
+import gpytorch
+import numpy as np
+import torch
+
+x_true = np.array([[0.0, 0.0], [0.0, 1.0], [1.0, 0.0], [1.0, 1.0]])
+y_true = x_true[:, 0] + 2 * x_true[:, 1]
+y_obs = y_true + np.random.rand(4) * 0.1
+y_train_full_a = y_true
+y_train_full_b = y_obs
+
+
+class Model(gpytorch.models.ExactGP):
+    def __init__(self, x, y, likelihood):
+        super().__init__(x, y, likelihood)
+        self.mean_module = gpytorch.means.ConstantMean()
+        self.covar_module = gpytorch.kernels.ScaleKernel(
+            gpytorch.kernels.RBFKernel(ard_num_dims=2))
+
+    def forward(self, x):
+        return gpytorch.distributions.MultivariateNormal(
+            self.mean_module(x), self.covar_module(x))
+
+
+def fit(cells, targets):
+    likelihood = gpytorch.likelihoods.GaussianLikelihood()
+    x = torch.from_numpy(x_true[cells]).float()
+    return likelihood, Model(x, torch.from_numpy(targets[cells]).float(), likelihood)
+
+
+sample_iter = 4
+i_train_GP_a = [random.randrange(4)]
+y_RMS_GP_a = []
+likelihood_a, model_a = fit(i_train_GP_a, y_train_full_a)
+for i_train_a in range(sample_iter):
+    likelihood_a, model_a = fit(i_train_GP_a, y_train_full_a)
+    y_RMS_GP_a.append(0.5)
+    free = [c for c in range(4) if c not in i_train_GP_a]
+    while not free:
+        pass
+    i_train_GP_a.append(free[0])
+i_train_GP_b = [0]
+for i_train_b in range(2):
+    likelihood_b, model_b = fit(i_train_GP_b, y_train_full_b)
+    i_train_GP_b.append(i_train_b + 1)
+"""
+
+FAKE = Script(
+    "fake.py",
+    "nobody/nothing@0",
+    (Policy("a", "gpal_jump", "global", "A"), Policy("b", "gpal_jump", "1", "B")),
+)
+
+
+@pytest.fixture(scope="module")
+def fake_run(tmp_path_factory: pytest.TempPathFactory):
+    folder = tmp_path_factory.mktemp("fake")
+    script = folder / "fake.py"
+    script.write_text(FAKE_SCRIPT)
+    (folder / "run").mkdir()
+    return run_script(script, ["fake.py"], folder / "run", ["a", "b"], seed=5, stall_seconds=1.0)
+
+
+def square_surface(truth: np.ndarray, name: str = "square") -> Surface:
+    return Surface(name, Grid(np.array([0.0, 1.0]), np.array([0.0, 1.0])), truth)
+
+
+def test_statements_are_assigned_to_policies_by_the_scripts_variable_names() -> None:
+    body = ast.parse(
+        "for i_train_a in range(3): pass\n"
+        "likelihood_l, model_l, optimizer_l = GPtrain(x, y, 100)\n"
+        "for i in range(10): pass\n"
+        "model_q = 1\n"
+        "y_true = y_obs\n"
+    ).body
+    assert [statement_policy(node, ["a", "l"]) for node in body] == ["a", "l", None, None, None]
+
+
+def test_a_stalled_policy_ends_as_a_stall_and_the_scripts_next_policy_still_runs(fake_run) -> None:
+    a, b = fake_run.policies["a"], fake_run.policies["b"]
+    assert a.end == "stall" and len(a.order) == 4 and sorted(a.order) == [0, 1, 2, 3]
+    assert b.end == "budget" and b.order == [0, 1, 2]
+    assert a.script_rmse == [0.5] * 4
+
+
+def test_every_model_is_seen_with_its_training_size_and_evaluated_on_every_cell(
+    fake_run,
+) -> None:
+    sizes = [(m.policy, m.n_train) for m in fake_run.models]
+    assert sizes == [("a", 1), ("a", 1), ("a", 2), ("a", 3), ("a", 4), ("b", 1), ("b", 2)]
+    assert all(m.mean.shape == (4,) and m.variance.shape == (4,) for m in fake_run.models)
+    assert set(fake_run.models[-1].hyper) == {
+        "constant", "noise", "outputscale", "lengthscale1", "lengthscale2"
+    }  # fmt: skip
+    np.testing.assert_array_equal(fake_run.truth, [0.0, 2.0, 1.0, 3.0])
+
+
+def test_the_seed_fixes_what_the_script_draws(tmp_path: Path, fake_run) -> None:
+    script = tmp_path / "fake.py"
+    script.write_text(FAKE_SCRIPT)
+    (tmp_path / "run").mkdir()
+    again = run_script(script, ["fake.py"], tmp_path / "run", ["a", "b"], seed=5, stall_seconds=1)
+    assert again.policies["a"].order == fake_run.policies["a"].order
+    np.testing.assert_array_equal(again.observed, fake_run.observed)
+    np.testing.assert_array_equal(again.models[-1].mean, fake_run.models[-1].mean)
+
+
+def test_a_run_record_reads_back_as_it_was_written(tmp_path: Path, fake_run) -> None:
+    save_run(fake_run, tmp_path / "run.npz", {"script": "fake", "seed": 2})
+    back, about = load_run(tmp_path / "run.npz")
+    assert about == {"script": "fake", "seed": 2}
+    assert back.policies["a"].order == fake_run.policies["a"].order
+    assert back.policies["a"].end == "stall"
+    np.testing.assert_array_equal(back.policies["b"].targets, fake_run.policies["b"].targets)
+    for ours, theirs in zip(back.models, fake_run.models, strict=True):
+        assert (ours.policy, ours.n_train, ours.hyper) == (
+            theirs.policy,
+            theirs.n_train,
+            theirs.hyper,
+        )
+        np.testing.assert_array_equal(ours.mean, theirs.mean)
+
+
+def test_a_policy_becomes_a_gpal_trace_by_gpals_definitions(fake_run) -> None:
+    surface = square_surface(np.array([0.0, 2.0, 1.0, 3.0]))
+    cells = cell_map(fake_run, surface)
+    np.testing.assert_array_equal(cells, [0, 1, 2, 3])
+    trace = policy_trace(fake_run, FAKE.policy("a"), surface, 7, cells)
+    order = fake_run.policies["a"].order
+    assert trace.cell.tolist() == order and (trace.seed == 7).all()
+    steps = np.hypot(*np.diff(surface.grid.coords[order], axis=0).T)
+    np.testing.assert_allclose(trace.distance_cum, np.concatenate([[0.0], np.cumsum(steps)]))
+    last = fake_run.models[4]  # the model on all 4 samples (the stall came after it)
+    assert trace.rmse_true.iloc[3] == pytest.approx(
+        np.sqrt(np.mean((last.mean - surface.truth) ** 2))
+    )
+    assert trace.phase.tolist() == ["init", "explore", "explore", "explore"]
+    assert trace.stop_reason.iloc[-1] == "stall"
+    assert trace.loo_rmse.isna().all()  # a signal the scripts do not compute
+
+
+def test_a_script_run_on_another_grid_or_field_is_refused(fake_run) -> None:
+    with pytest.raises(ReferenceReadError, match="truth differs"):
+        cell_map(fake_run, square_surface(np.array([0.0, 2.0, 1.0, 3.5])))
+    wide = Surface("wide", Grid(np.array([0.0, 2.0]), np.array([0.0, 2.0])), np.zeros(4))
+    with pytest.raises(ReferenceReadError, match="not gpal's grid"):
+        cell_map(fake_run, wide)
+
+
+def test_an_authors_trace_passes_the_trace_checks_and_enters_the_database_as_authors(
+    tmp_path: Path, fake_run
+) -> None:
+    from gpal.database import build_database
+    from gpal.storage import write_surface, write_trace
+    from gpal.trace_checks import trace_problem
+
+    surface = square_surface(np.array([0.0, 2.0, 1.0, 3.0]))
+    write_surface(surface, tmp_path / "square.parquet")
+    about = {"script": "fake", "seed": 0, "base_seed": 0}
+    paths = []
+    for suffix, (trace, config) in reference_traces(fake_run, about, FAKE, surface).items():
+        path = tmp_path / f"{suffix}.parquet"
+        write_trace(trace, path, config)
+        assert trace_problem(path) is None
+        paths.append(path)
+    build_database(paths, [tmp_path / "square.parquet"], tmp_path / "db.duckdb")
+    import duckdb
+
+    with duckdb.connect(str(tmp_path / "db.duckdb"), read_only=True) as con:
+        rows = con.execute(
+            "SELECT implementation, horizon, budget FROM trials ORDER BY 2"
+        ).fetchall()
+    assert rows == [("authors", "1", 1 + 4), ("authors", "global", 1 + 4)]
+
+
+def test_the_standin_dem_holds_the_elevation_where_the_scripts_read_it() -> None:
+    elevation = np.array([[10.25, np.nan], [-3.0, 7.0]])
+    values = standin_values(elevation)
+    assert values.shape == (2 * FACTOR, 2 * FACTOR) and values.dtype == np.int16
+    np.testing.assert_array_equal(values[::FACTOR, ::FACTOR], [[20, NODATA], [-6, 14]])
+    assert (values[1::FACTOR] == NODATA).all()
+
+
+@pytest.mark.pipeline
+def test_the_reference_target_runs_the_real_scripts_offline(tmp_path: Path) -> None:
+    """`snakemake reference` on one surface and seed, three samples per policy, from the
+    shared mirror: every policy of every script becomes an authors' trace in the database."""
+    from workflow_runs import REPO, copy_workflow, run_gpal, snakemake
+
+    workdir = copy_workflow(tmp_path / "reference")
+    snakemake(
+        workdir, "-j2", "reference", configfile="tests/config/reference_tiny.yaml",
+        mirror=REPO.parent / "shared",
+    )  # fmt: skip
+    out = run_gpal(
+        "query", "--database", "results/reference_tiny/reference/gpal.duckdb", "--format", "csv",
+        "SELECT implementation, count(*) AS n FROM trials GROUP BY 1", cwd=workdir,
+    )  # fmt: skip
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.replace('"', "").split() == ["implementation,n", "authors,9"]
