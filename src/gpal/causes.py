@@ -1,7 +1,16 @@
 """Why a claim is not reproduced: one measured cause from a fixed list.
 
 A missed claim (verdict *partly* or *not*) gets the first of these causes that a figure
-computed from our own results supports, tried in this order:
+computed from our own results supports, tried in this order. Where the authors' own
+scripts were run on the claim's configurations (:mod:`gpal.reference`), two causes come
+first and say whose miss it is:
+
+* ``reference``: the authors' scripts, run here under the same design, miss the claim as
+  gpal does: the paper is not supported by its own code;
+* ``gpal differs``: the scripts reproduce the claim and gpal does not; the evidence then
+  adds what the causes below found, and the difference is traced in docs/reference.md.
+
+Without such a run (or past those two):
 
 * ``definition``: the claim recomputed under a published definition (the authors'
   scripts' RMSE, distance and convergence rule, docs/algorithm.md D3, D4, D10, in every
@@ -27,7 +36,11 @@ import numpy as np
 import scipy.stats
 
 DEFINITION, DESIGN, SPREAD, UNEXPLAINED = "definition", "design", "spread", "unexplained"
+REFERENCE, GPAL_DIFFERS = "reference", "gpal differs"
+#: The causes measured on gpal's results alone, in the order they are tried.
 CAUSES = (DEFINITION, DESIGN, SPREAD, UNEXPLAINED)
+#: The causes a run of the authors' scripts adds, tried before :data:`CAUSES`.
+REFERENCE_CAUSES = (REFERENCE, GPAL_DIFFERS)
 #: A bootstrap interval of a sample with fewer distinct values than this says nothing.
 MIN_DISTINCT = 3
 CONFIDENCE = 0.95

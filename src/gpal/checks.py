@@ -28,7 +28,15 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
-from gpal.causes import Cause, Finding, Statistic, find_cause, of_summaries
+from gpal.causes import (
+    GPAL_DIFFERS,
+    REFERENCE,
+    Cause,
+    Finding,
+    Statistic,
+    find_cause,
+    of_summaries,
+)
 
 REPRODUCED, PARTLY, NOT, NOT_RUN = "reproduced", "partly", "not", "not run"
 Config = tuple[str, str]  # (strategy, horizon)
@@ -388,15 +396,42 @@ def explain(
     return find_cause(redefined, alternatives, claim.check.statistic(results), checked)
 
 
-def verdict_row(outcome: Outcome, explain_miss: Callable[[], Cause]) -> dict[str, str]:
-    """A checked claim's table cells: ours, verdict and reason, and for a claim not
-    reproduced the cause and evidence that ``explain_miss`` finds (else empty)."""
+def authors_cell(authors: Outcome | None) -> str:
+    """The *authors' scripts* column: the same check on the reference run's trials."""
+    if authors is None or authors.verdict == NOT_RUN:
+        return "not run"
+    return f"{authors.ours} ({authors.verdict})"
+
+
+def verdict_row(
+    outcome: Outcome, explain_miss: Callable[[], Cause], authors: Outcome | None = None
+) -> dict[str, str]:
+    """A checked claim's table cells: ours, the authors' scripts' (``authors``: the same
+    check on their trials, None where they were not run), verdict and reason, and for a
+    claim not reproduced the cause and evidence. Where the scripts were run, they decide
+    first whose miss it is (:data:`gpal.causes.REFERENCE_CAUSES`); otherwise, or after
+    that, ``explain_miss`` finds the cause on gpal's results."""
     cause, evidence = "", ""
+    ran = authors is not None and authors.verdict != NOT_RUN
     if outcome.verdict in (PARTLY, NOT):
-        found = explain_miss()
-        cause, evidence = found.kind, found.evidence
+        if ran and authors.verdict in (PARTLY, NOT):  # type: ignore[union-attr]
+            cause = REFERENCE
+            evidence = (
+                f"the authors' scripts, run here, miss it too: {authors_cell(authors)}"
+                f"{'; ' + authors.reason if authors.reason else ''}"  # type: ignore[union-attr]
+            )
+        else:
+            found = explain_miss()
+            cause, evidence = found.kind, found.evidence
+            if ran:
+                cause = GPAL_DIFFERS
+                evidence = (
+                    f"the authors' scripts reproduce it ({authors_cell(authors)}); "
+                    f"on gpal's trials: {found.kind}, {found.evidence}"
+                )
     return {
         "ours": outcome.ours,
+        "authors": authors_cell(authors),
         "verdict": outcome.verdict,
         "reason": outcome.reason,
         "cause": cause,

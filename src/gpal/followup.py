@@ -18,7 +18,7 @@ from pathlib import Path
 import duckdb
 import pandas as pd
 
-from gpal.causes import CAUSES
+from gpal.causes import CAUSES, GPAL_DIFFERS, REFERENCE, REFERENCE_CAUSES
 from gpal.checks import NOT, NOT_RUN, PARTLY, REPRODUCED, Results, explain, verdict_row
 from gpal.database_read import connect_read_only
 from gpal.files import write_csv, write_text
@@ -34,14 +34,20 @@ def followup_results(con: duckdb.DuckDBPyConnection) -> Results:
     return Results(trials, label)
 
 
-FINDING_COLUMNS = ["finding", "paper", "ours", "verdict", "reason", "cause", "evidence"]
+FINDING_COLUMNS = [
+    "finding", "paper", "ours", "authors", "verdict", "reason", "cause", "evidence"
+]  # fmt: skip
 
 
-def evaluate(results: Results) -> pd.DataFrame:
-    """One row per finding: ours, verdict, and for a miss its cause and evidence."""
+def evaluate(results: Results, authors: Results | None = None) -> pd.DataFrame:
+    """One row per finding: ours, the authors' scripts' (the same check on ``authors``,
+    the reference run's trials; "not run" without one), verdict, and for a miss its
+    cause and evidence."""
     rows = []
     for claim in FINDINGS:
-        verdict = verdict_row(claim.check(results), partial(explain, claim, results, SQUARED_STEP))
+        theirs = claim.check(authors) if authors is not None else None
+        why = partial(explain, claim, results, SQUARED_STEP)
+        verdict = verdict_row(claim.check(results), why, theirs)
         rows.append({"finding": claim.text, "paper": claim.paper, **verdict})
     return pd.DataFrame(rows, columns=FINDING_COLUMNS)
 
@@ -74,20 +80,31 @@ def mean_tables(con: duckdb.DuckDBPyConnection) -> dict[str, pd.DataFrame]:
     return tables
 
 
-def headline(findings: pd.DataFrame, n_trials: int, surfaces: Sequence[str]) -> list[str]:
-    """Two lines that summarise the section: verdict counts, and causes of the misses."""
+def headline(
+    findings: pd.DataFrame, n_trials: int, surfaces: Sequence[str], authors_trials: int = 0
+) -> list[str]:
+    """The lines that summarise the section: verdict counts, causes of the misses, and
+    with a reference run how many misses the authors' own scripts share."""
     checked = findings[findings.verdict != NOT_RUN]
     counts = checked.verdict.value_counts()
     missed = checked[checked.verdict.isin((PARTLY, NOT))]
     causes = missed.cause.value_counts()
-    return [
+    listed = (*REFERENCE_CAUSES, *CAUSES) if authors_trials else CAUSES
+    lines = [
         f"Follow-up study (arXiv 2411.00137): of {len(checked)} checkable findings, "
         f"{counts.get(REPRODUCED, 0)} reproduced, {counts.get(PARTLY, 0)} partly, "
         f"{counts.get(NOT, 0)} not ({n_trials} trials on {', '.join(surfaces) or 'no surface'}).",
         f"Causes of the {len(missed)} findings not reproduced: "
-        + ", ".join(f"{cause} {causes.get(cause, 0)}" for cause in CAUSES)
+        + ", ".join(f"{cause} {causes.get(cause, 0)}" for cause in listed)
         + ".",
     ]
+    if authors_trials:
+        lines.append(
+            f"The authors' own scripts, run here ({authors_trials} trials), miss "
+            f"{causes.get(REFERENCE, 0)} of the {len(missed)} as gpal does; "
+            f"{causes.get(GPAL_DIFFERS, 0)} are gpal's alone (traced in docs/reference.md)."
+        )
+    return lines
 
 
 INTRO = (
@@ -102,6 +119,45 @@ INTRO = (
 )
 
 
+#: The metrics the side-by-side tables compare (the follow-up's, Euclidean and squared).
+COMPARED = ("e_c", "e_n", "i_c", "d_c", "d_c_sq")
+
+
+def _spread(values: pd.Series) -> str:
+    """'median [q1, q3] (n)' of one configuration's trial values."""
+    v = values.dropna()
+    if v.empty:
+        return "none"
+    q1, q3 = v.quantile(0.25), v.quantile(0.75)
+    return f"{v.median():.3g} [{q1:.3g}, {q3:.3g}] (n={v.size})"
+
+
+def side_by_side(gpal: Results, authors: Results) -> dict[str, pd.DataFrame]:
+    """Per surface both ran, one row per policy and metric: median, IQR and n of the
+    per-trial values for gpal and for the authors' scripts (the same view's columns)."""
+    order = {c: k for k, c in enumerate(POLICIES)}
+    tables = {}
+    for surface in sorted(set(gpal.trials.surface) & set(authors.trials.surface)):
+        configs = {
+            (str(r.strategy), str(r.horizon))
+            for r in pd.concat([gpal.trials, authors.trials]).itertuples()
+            if r.surface == surface
+        }
+        ranked = sorted(configs, key=lambda c: (order.get(c, len(order)), c[0], horizon_key(c[1])))
+        rows = [
+            {
+                "policy": label(config),
+                "metric": metric,
+                "gpal": _spread(gpal.rows(surface, config)[metric]),
+                "authors' scripts": _spread(authors.rows(surface, config)[metric]),
+            }
+            for config in ranked
+            for metric in COMPARED
+        ]
+        tables[surface] = pd.DataFrame(rows)
+    return tables
+
+
 def write_followup(
     database: Path,
     out_md: Path,
@@ -109,27 +165,44 @@ def write_followup(
     out_headline: Path,
     out_html: Path | None = None,
     figures: Mapping[str, Path] | None = None,
+    reference: Path | None = None,
 ) -> None:
     """Write the section (Markdown, and HTML for ``snakemake --report``), its findings as
-    CSV and its two-line headline; ``figures`` (surface -> figure file) are shown under
-    each surface's table."""
+    CSV and its headline; ``figures`` (surface -> figure file) are shown under each
+    surface's table. With ``reference`` (the database of the authors' scripts run on the
+    same design, target ``reference``) every finding gets the *authors' scripts* column
+    and the reference causes, and each surface a side-by-side table."""
     with connect_read_only(database) as con:
         results = followup_results(con)
         tables = mean_tables(con)
         n_trials = int(con.execute("SELECT count(*) FROM followup_metrics").fetchone()[0])  # type: ignore[index]
-    findings = evaluate(results)
-    lines = headline(findings, n_trials, list(tables))
+    authors = None
+    if reference is not None:
+        with connect_read_only(reference) as con:
+            authors = followup_results(con)
+    findings = evaluate(results, authors)
+    lines = headline(findings, n_trials, list(tables), len(authors.trials) if authors else 0)
+    source = f"`{database}`" + (
+        f" and, for the authors' scripts, `{reference}`" if reference else ""
+    )
     parts = [
         Part("h1", "Follow-up study: cost-aware query policies"),
-        Part("p", f"Generated from `{database}`. {INTRO}"),
+        Part("p", f"Generated from {source}. {INTRO}"),
         Part("ul", lines),
         Part("h2", "Stated findings"),
         Part("table", findings),
     ]
+    compared = side_by_side(results, authors) if authors is not None else {}
     for surface, table in tables.items():
         parts += [Part("h2", f"Means per policy: {surface}"), Part("table", table)]
         if figures and surface in figures:
             parts.append(Part("img", os.path.relpath(figures[surface], Path(out_md).parent)))
+        if surface in compared:
+            parts += [
+                Part("h2", f"gpal and the authors' scripts: {surface}"),
+                Part("p", "Per policy and metric: median [interquartile range] (trials)."),
+                Part("table", compared[surface]),
+            ]
     write_text(out_md, markdown(parts))
     if out_html is not None:
         write_text(out_html, render_html(parts, "Follow-up study", Path(out_md).parent))

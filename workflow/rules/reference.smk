@@ -69,7 +69,8 @@ def reference_trace_flags(spec, wildcards, output):
 
 
 def reference_priority(wildcards):
-    """Seed by seed, so that an interrupted run has every script at its first seeds."""
+    """Seed by seed, so that an interrupted run has every script at its first seeds (a
+    run's read job outranks every run: its traces are there as soon as it can be)."""
     return 1000 - int(wildcards.seed)
 
 
@@ -136,6 +137,7 @@ for _name, _spec in SCRIPTS.items():
         log:
             in_results(f"logs/reference_read/script={_name}/surface={{surface}}/seed={{seed}}.log"),
         threads: 1
+        priority: lambda wildcards: reference_priority(wildcards) + 1000
         resources:
             mem_mb=1000,
             runtime=5,

@@ -118,6 +118,7 @@ def cmd_followup(args: argparse.Namespace) -> None:
         Path(args.headline),
         Path(args.html) if args.html else None,
         figures,
+        Path(args.reference_database) if args.reference_database else None,
     )
     print(f"follow-up: {', '.join(outputs)}", file=sys.stderr)
 
@@ -209,7 +210,7 @@ def add_followup(sub: Subcommands) -> None:
     followup.add_argument("--database", default="results/gpal.duckdb")
     followup.add_argument("--out", required=True, help="Markdown section to write")
     followup.add_argument("--csv", required=True, help="the findings as CSV")
-    followup.add_argument("--headline", required=True, help="its two-line headline")
+    followup.add_argument("--headline", required=True, help="its headline lines")
     followup.add_argument("--html", help="also the section as a self-contained HTML page")
     followup.add_argument(
         "--figure",
@@ -217,6 +218,11 @@ def add_followup(sub: Subcommands) -> None:
         action="append",
         metavar=("SURFACE", "PNG"),
         help="a surface's mean-NRMSE figure to show under its table (repeatable)",
+    )
+    followup.add_argument(
+        "--reference-database",
+        help="database of the authors' scripts on the same design (target reference): adds "
+        "the authors' scripts column, the reference causes and side-by-side tables",
     )
     followup.set_defaults(func=cmd_followup)
 

@@ -202,9 +202,10 @@ class _Watchdog(threading.Thread):
     """Interrupts the script's thread (SIGUSR1 -> :class:`StallError`) when it is armed and the
     observer saw no new model for ``seconds``."""
 
-    def __init__(self, observer: _Observer, seconds: float) -> None:
+    def __init__(self, observer: _Observer, seconds: float, say=None, every: float = 60.0) -> None:
         super().__init__(daemon=True)
         self.observer, self.seconds = observer, seconds
+        self.say, self.every = say, every
         self.armed = False
         self.in_loop = False
         self.done = threading.Event()
@@ -224,7 +225,12 @@ class _Watchdog(threading.Thread):
             raise StallError
 
     def run(self) -> None:
+        last_said = time.monotonic()
         while not self.done.wait(min(1.0, self.seconds / 4)):
+            if self.say is not None and time.monotonic() - last_said > self.every:
+                last_said = time.monotonic()
+                models = sum(1 for record, _ in self.observer.models)
+                self.say(f"policy {self.observer.policy}: {models} models so far")
             idle = time.monotonic() - self.observer.last_progress
             if self.armed and idle > self.seconds:
                 self.armed = False
@@ -290,9 +296,9 @@ def run_script(
 
     ``workdir`` must hold the script's input files; the script writes its trial folder to
     ``workdir/../GPAL/`` (its own choice), which must exist. ``progress``, if given, is
-    called with a one-line message at each policy's start and end. ``max_iterations``
-    caps the script's loop length ``sample_iter`` right after the script sets it (short
-    test runs; None runs the script's own length).
+    called with a one-line message at each policy's start and end and every minute.
+    ``max_iterations`` caps the script's loop length ``sample_iter`` right after the
+    script sets it (short test runs; None runs the script's own length).
     """
     import torch
 
@@ -300,7 +306,7 @@ def run_script(
     tree = ast.parse(Path(path).read_bytes(), filename=str(path))
     namespace: dict = {"__name__": "__main__", "__file__": str(path), "__builtins__": builtins}
     observer = _Observer(namespace)
-    watchdog = _Watchdog(observer, stall_seconds)
+    watchdog = _Watchdog(observer, stall_seconds, say)
     ends: dict[str, str] = {}
     cpu: dict[str, float] = dict.fromkeys(suffixes, 0.0)
     wall: dict[str, float] = dict.fromkeys(suffixes, 0.0)
