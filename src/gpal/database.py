@@ -116,6 +116,8 @@ def _trial_row(path: Path, meta: dict) -> dict[str, object]:
         "budget_fraction": config.get("budget_fraction"),
         "variance_stop": config.get("variance_stop"),
         "stop_rule": config.get("stop"),
+        # the trial loop's CPU seconds (null for traces written before it was recorded)
+        "loop_cpu_seconds": (meta.get("gpal.timing") or {}).get("cpu_seconds"),
         "gpal_version": meta.get("gpal.version"),
         "git_commit": meta.get("gpal.git_commit"),
         "path": str(path),

@@ -99,14 +99,19 @@ def write_trace(
     path: Path,
     config: Mapping[str, object],
     final_posterior: Mapping[str, list[float]] | None = None,
+    timing: Mapping[str, float] | None = None,
 ) -> None:
-    """Write one trial's trace with its configuration (and final map) as metadata."""
+    """Write one trial's trace with its configuration (and final map) as metadata, and
+    ``timing``: the CPU and wall seconds of its trial loop (a measurement, not a result:
+    kept out of the trace's columns so that traces compare bit for bit)."""
     meta: dict[str, object] = {
         "gpal.trial_config": dict(config),
         "gpal.trace_schema_version": TRACE_SCHEMA_VERSION,
     }
     if final_posterior is not None:
         meta["gpal.final_posterior"] = dict(final_posterior)
+    if timing is not None:
+        meta["gpal.timing"] = dict(timing)
     write_atomic(to_table(trace), path, meta)
 
 

@@ -118,7 +118,9 @@ def cmd_reference_read(args: argparse.Namespace) -> None:
         check_writable(path)
     surface = read_surface(Path(args.surface_file))
     for suffix, (trace, config) in reference_traces(run, about, spec, surface).items():
-        write_trace(trace, outputs[suffix], config)
+        done = run.policies[suffix]
+        timing = {"cpu_seconds": done.cpu_seconds, "wall_seconds": done.wall_seconds}
+        write_trace(trace, outputs[suffix], config, timing=timing)
     print(f"{args.record}: {len(outputs)} trace(s) of {spec.file}", file=sys.stderr)
 
 

@@ -165,7 +165,9 @@ def cmd_trial(args: argparse.Namespace) -> None:
             )
 
         shadow = ShadowFits(surface, fit, args.shadow_every, progress=said)
+    cpu, wall = time.process_time(), time.perf_counter()
     trace = run_trial(surface, config, progress=_ProgressLine(label), observer=shadow)
+    timing = {"cpu_seconds": time.process_time() - cpu, "wall_seconds": time.perf_counter() - wall}
     if shadow is not None:
         from gpal.storage import write_table
 
@@ -176,6 +178,7 @@ def cmd_trial(args: argparse.Namespace) -> None:
         Path(args.out),
         {**config.as_dict(), "surface_info": surface.describe()},
         final_posterior=trace.attrs.get("final_posterior"),
+        timing=timing,
     )
     print(f"{label}: wrote {len(trace)} rows to {args.out}", file=sys.stderr)
 
