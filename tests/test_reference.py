@@ -221,3 +221,7 @@ def test_the_reference_target_runs_the_real_scripts_offline(tmp_path: Path) -> N
     )  # fmt: skip
     assert out.returncode == 0, out.stderr
     assert out.stdout.replace('"', "").split() == ["implementation,n", "authors,9"]
+    report = (workdir / "results/reference_tiny/reference/followup.md").read_text()
+    assert "| authors |" in report.replace("authors |", "authors |")
+    assert "gpal and the authors' scripts: parabola_uniform" in report
+    assert "Speed: CPU seconds per sample" in report

@@ -107,13 +107,15 @@ metrics:
 
 # The authors' follow-up scripts run beside gpal (target `reference`, not part of `all`;
 # docs/reference.md): each script once per surface and seed, unchanged, seeded, plotting
-# off; gpal's run of the same design is the follow-up study's (gpal_results).
+# off. gpal's side is the follow-up study (gpal_configs, results in gpal_results), which
+# the target builds first if it is missing.
 reference:
   surfaces: [parabola_uniform, townsend_coarse_uniform, lunar_6km_uniform]
   seeds: 10
   stall_seconds: 20
   plotting: false
   max_iterations: null
+  gpal_configs: [workflow/config_followup.yaml]
   gpal_results: results/followup
 
 # Stopping rules: when a rover could stop, from what it measured alone (never the truth).

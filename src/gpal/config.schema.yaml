@@ -147,7 +147,7 @@ properties:
   reference:
     type: object
     additionalProperties: false
-    required: [surfaces, seeds, stall_seconds, plotting, gpal_results]
+    required: [surfaces, seeds, stall_seconds, plotting, gpal_configs, gpal_results]
     description: the authors' scripts run beside gpal (target reference, docs/reference.md)
     properties:
       surfaces:
@@ -166,9 +166,15 @@ properties:
         type: ["integer", "null"]
         minimum: 1
         description: cap on the scripts' loop length (short test runs; null = theirs)
+      gpal_configs:
+        type: array
+        minItems: 1
+        items: {type: string}
+        description: config files (merged in order) of gpal's run of the same design
       gpal_results:
         type: string
-        description: results folder of gpal's run of the same design (config_followup.yaml)
+        pattern: "^[A-Za-z0-9_-][A-Za-z0-9_=.-]*(/[A-Za-z0-9_=.-]+)*$"
+        description: the results folder that run writes (its database is gpal's side)
   metrics:
     type: object
     additionalProperties: false

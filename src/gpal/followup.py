@@ -176,10 +176,15 @@ def write_followup(
         results = followup_results(con)
         tables = mean_tables(con)
         n_trials = int(con.execute("SELECT count(*) FROM followup_metrics").fetchone()[0])  # type: ignore[index]
-    authors = None
+    authors, speed = None, None
     if reference is not None:
+        from gpal.reference.speed import cpu_per_sample, speed_table
+
+        with connect_read_only(database) as con:
+            ours = cpu_per_sample(con)
         with connect_read_only(reference) as con:
             authors = followup_results(con)
+            speed = speed_table(ours, cpu_per_sample(con))
     findings = evaluate(results, authors)
     lines = headline(findings, n_trials, list(tables), len(authors.trials) if authors else 0)
     source = f"`{database}`" + (
@@ -203,6 +208,16 @@ def write_followup(
                 Part("p", "Per policy and metric: median [interquartile range] (trials)."),
                 Part("table", compared[surface]),
             ]
+    if speed is not None:
+        parts += [
+            Part("h2", "Speed: CPU seconds per sample"),
+            Part(
+                "p",
+                "The trial loop's CPU time over its samples, median over the trials of each "
+                "policy (trials in brackets), in the runs above (their machine and load).",
+            ),
+            Part("table", speed),
+        ]
     write_text(out_md, markdown(parts))
     if out_html is not None:
         write_text(out_html, render_html(parts, "Follow-up study", Path(out_md).parent))

@@ -1,5 +1,6 @@
 # The reference target on one surface and seed with the scripts' loop cut to three
-# iterations (tests/test_reference.py); its own results folder.
+# iterations, beside a two-trial gpal run of the follow-up design (tests/test_reference.py);
+# its own results folders.
 results_dir: results/reference_tiny
 reference:
   surfaces: [parabola_uniform]
@@ -7,4 +8,5 @@ reference:
   stall_seconds: 20
   plotting: false
   max_iterations: 3
+  gpal_configs: [workflow/config_followup.yaml, tests/config/reference_gpal_tiny.yaml]
   gpal_results: results/reference_tiny/gpal

@@ -17,6 +17,7 @@ REFERENCE_TRACE = in_results(
 )
 REFERENCE_RECORD = in_results("reference/runs/script={script}/surface={surface}/seed={seed}.npz")
 REFERENCE_DATABASE = in_results("reference/gpal.duckdb")
+GPAL_SIDE = os.path.join(REFERENCE["gpal_results"], "gpal.duckdb")
 STANDIN_DEM = "data/reference/Shoemaker_5mDEM_standin.tif"
 LUNAR_TWIN = "lunar_6km_uniform"
 
@@ -170,7 +171,54 @@ rule reference_database:
         " --out {output.database} 2> {log}"
 
 
+rule reference_gpal_side:
+    """gpal's run of the same design, when it is missing: its own Snakemake run with its
+    config files (results in gpal_results), given every core this run has."""
+    output:
+        database=GPAL_SIDE,
+    log:
+        in_results("logs/reference_gpal_side.log"),
+    threads: workflow.cores
+    resources:
+        mem_mb=6000,
+        runtime=600,
+    params:
+        configs=" ".join(REFERENCE["gpal_configs"]),
+        results=REFERENCE["gpal_results"],
+    shell:
+        "snakemake --nolock --cores {threads} --configfile {params.configs}"
+        " --config results_dir={params.results} -- {output.database} > {log} 2>&1"
+
+
+rule reference_followup:
+    input:
+        gpal=GPAL_SIDE,
+        authors=REFERENCE_DATABASE,
+    output:
+        report=in_results("reference/followup.md"),
+        html=report(
+            in_results("reference/followup.html"),
+            category="Reference implementation",
+            caption="../report/followup.rst",
+        ),
+        table=in_results("reference/followup.csv"),
+        headline=in_results("reference/followup_headline.txt"),
+    conda:
+        ENV
+    log:
+        in_results("logs/reference_followup.log"),
+    threads: 1
+    resources:
+        mem_mb=1500,
+        runtime=10,
+    shell:
+        "gpal followup --database {input.gpal} --reference-database {input.authors}"
+        " --out {output.report} --csv {output.table} --headline {output.headline}"
+        " --html {output.html} 2> {log}"
+
+
 rule reference:
     default_target: False
     input:
         rules.reference_database.output,
+        rules.reference_followup.output,
