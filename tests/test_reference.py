@@ -221,7 +221,10 @@ def test_the_reference_target_runs_the_real_scripts_offline(tmp_path: Path) -> N
     )  # fmt: skip
     assert out.returncode == 0, out.stderr
     assert out.stdout.replace('"', "").split() == ["implementation,n", "authors,9"]
+    import pandas as pd
+
+    findings = pd.read_csv(workdir / "results/reference_tiny/reference/followup.csv")
+    assert (findings.authors != "not run").any()  # the same checks on the scripts' trials
     report = (workdir / "results/reference_tiny/reference/followup.md").read_text()
-    assert "| authors |" in report.replace("authors |", "authors |")
     assert "gpal and the authors' scripts: parabola_uniform" in report
     assert "Speed: CPU seconds per sample" in report

@@ -7,9 +7,8 @@ script runs (cheap, so a reader change reruns no script); then a database of tho
 traces, and the comparison with gpal's run of the same design.
 """
 
-from functools import partial
-
-from gpal.reference.scripts import LUNAR_INPUTS, SCRIPTS, SURFACE_ARGUMENT
+from gpal.reference import plan
+from gpal.reference.scripts import SCRIPTS, SURFACE_ARGUMENT
 
 REFERENCE = config["reference"]
 REFERENCE_TRACE = in_results(
@@ -19,66 +18,13 @@ REFERENCE_RECORD = in_results("reference/runs/script={script}/surface={surface}/
 REFERENCE_DATABASE = in_results("reference/gpal.duckdb")
 GPAL_SIDE = os.path.join(REFERENCE["gpal_results"], "gpal.duckdb")
 STANDIN_DEM = "data/reference/Shoemaker_5mDEM_standin.tif"
-LUNAR_TWIN = "lunar_6km_uniform"
-
-
-def reference_trace(policy):
-    """A policy's trace pattern, with surface and seed left as wildcards."""
-    return REFERENCE_TRACE.replace("{strategy}", policy.strategy).replace(
-        "{horizon}", policy.horizon
-    )
-
-
-def reference_traces():
-    return [
-        reference_trace(policy).format(surface=surface, seed=seed)
-        for spec in SCRIPTS.values()
-        for policy in spec.policies
-        for surface in REFERENCE["surfaces"]
-        for seed in range(REFERENCE["seeds"])
-    ]
-
-
-def reference_inputs(wildcards):
-    """The verified script, gpal's surface, and on the lunar surface its rasters."""
-    inputs = {
-        "script": RAW.format(name=SCRIPTS[wildcards.script].file),
-        "surface": SURFACE_FILE.format(surface=wildcards.surface),
-    }
-    if SURFACE_ARGUMENT[wildcards.surface] == "Lunar":
-        entry = CATALOG[LUNAR_TWIN]
-        inputs |= {
-            "lamp": raster_path(entry.raster_file),
-            "ice": RAW.format(name="Shoemaker_280mIceExposures.tif"),
-            "dem": STANDIN_DEM,
-        }
-    return inputs
-
-
-def reference_flags(wildcards, input):
-    flags = [f"--input {role}={input[role]}" for role in LUNAR_INPUTS.values() if role in input.keys()]
-    flags += [f"--stall-seconds {REFERENCE['stall_seconds']}", f"--base-seed {config['trial']['base_seed']}"]
-    if REFERENCE["plotting"]:
-        flags.append("--plotting")
-    if REFERENCE.get("max_iterations"):
-        flags.append(f"--max-iterations {REFERENCE['max_iterations']}")
-    return " ".join(flags)
-
-
-def reference_trace_flags(spec, wildcards, output):
-    return " ".join(f"--trace {p.suffix}={output[p.suffix]}" for p in spec.policies)
-
-
-def reference_priority(wildcards):
-    """Seed by seed, so that an interrupted run has every script at its first seeds (a
-    run's read job outranks every run: its traces are there as soon as it can be)."""
-    return 1000 - int(wildcards.seed)
+LUNAR_TWIN = CATALOG["lunar_6km_uniform"]
 
 
 rule reference_dem:
     input:
-        lamp=raster_path(CATALOG[LUNAR_TWIN].raster_file),
-        dem=raster_path(CATALOG[LUNAR_TWIN].dem_file),
+        lamp=raster_path(LUNAR_TWIN.raster_file),
+        dem=raster_path(LUNAR_TWIN.dem_file),
     output:
         dem=STANDIN_DEM,
     conda:
@@ -91,7 +37,7 @@ rule reference_dem:
         mem_mb=2000,
         runtime=15,
     params:
-        crs=CATALOG[LUNAR_TWIN].raster_crs,
+        crs=LUNAR_TWIN.raster_crs,
     shell:
         "gpal reference-dem --lamp {input.lamp} --dem {input.dem} --crs {params.crs:q}"
         " --out {output.dem} 2> {log}"
@@ -99,7 +45,13 @@ rule reference_dem:
 
 rule reference_run:
     input:
-        unpack(reference_inputs),
+        script=lambda w: RAW.format(name=SCRIPTS[w.script].file),
+        surface=SURFACE_FILE,
+        lunar=lambda w: (
+            [raster_path(LUNAR_TWIN.raster_file), RAW.format(name=plan.ICE_RASTER), STANDIN_DEM]
+            if plan.is_lunar(w.surface)
+            else []
+        ),
     output:
         record=REFERENCE_RECORD,
     conda:
@@ -107,16 +59,21 @@ rule reference_run:
     log:
         in_results("logs/reference/script={script}/surface={surface}/seed={seed}.log"),
     threads: 1
-    priority: reference_priority
+    priority: lambda w: plan.priority(w.seed)
     resources:
-        mem_mb=lambda wildcards: 6000 if SURFACE_ARGUMENT[wildcards.surface] == "Lunar" else 1500,
+        mem_mb=lambda w: 6000 if plan.is_lunar(w.surface) else 1500,
         runtime=60,
     wildcard_constraints:
         script="|".join(SCRIPTS),
         surface="|".join(SURFACE_ARGUMENT),
         seed=r"\d+",
     params:
-        flags=reference_flags,
+        flags=lambda w, input: plan.run_flags(
+            REFERENCE,
+            config["trial"]["base_seed"],
+            ["lamp", "ice", "dem"] if plan.is_lunar(w.surface) else [],
+            dict(zip(["lamp", "ice", "dem"], input.lunar)),
+        ),
     shell:
         "OMP_NUM_THREADS=1 MKL_NUM_THREADS=1 gpal reference-trial --script {wildcards.script}"
         " --script-file {input.script} --surface-file {input.surface} --seed {wildcards.seed}"
@@ -132,13 +89,13 @@ for _name, _spec in SCRIPTS.items():
             record=REFERENCE_RECORD.replace("{script}", _name),
             surface=SURFACE_FILE,
         output:
-            **{p.suffix: reference_trace(p) for p in _spec.policies},
+            **{p.suffix: plan.policy_pattern(REFERENCE_TRACE, p) for p in _spec.policies},
         conda:
             ENV
         log:
             in_results(f"logs/reference_read/script={_name}/surface={{surface}}/seed={{seed}}.log"),
         threads: 1
-        priority: lambda wildcards: reference_priority(wildcards) + 1000
+        priority: lambda w: plan.priority(w.seed) + 1000  # a read outranks every run
         resources:
             mem_mb=1000,
             runtime=5,
@@ -146,7 +103,7 @@ for _name, _spec in SCRIPTS.items():
             surface="|".join(SURFACE_ARGUMENT),
             seed=r"\d+",
         params:
-            traces=partial(reference_trace_flags, _spec),
+            traces=lambda w, output, script=_name: plan.trace_flags(script, output),
         shell:
             "gpal reference-read --record {input.record} --surface-file {input.surface}"
             " {params.traces} 2> {log}"
@@ -154,7 +111,7 @@ for _name, _spec in SCRIPTS.items():
 
 rule reference_database:
     input:
-        traces=reference_traces(),
+        traces=plan.planned_traces(REFERENCE_TRACE, REFERENCE),
         surfaces=expand(SURFACE_FILE, surface=REFERENCE["surfaces"]),
     output:
         database=REFERENCE_DATABASE,
@@ -171,23 +128,27 @@ rule reference_database:
         " --out {output.database} 2> {log}"
 
 
-rule reference_gpal_side:
-    """gpal's run of the same design, when it is missing: its own Snakemake run with its
-    config files (results in gpal_results), given every core this run has."""
-    output:
-        database=GPAL_SIDE,
-    log:
-        in_results("logs/reference_gpal_side.log"),
-    threads: workflow.cores
-    resources:
-        mem_mb=6000,
-        runtime=600,
-    params:
-        configs=" ".join(REFERENCE["gpal_configs"]),
-        results=REFERENCE["gpal_results"],
-    shell:
-        "snakemake --nolock --cores {threads} --configfile {params.configs}"
-        " --config results_dir={params.results} -- {output.database} > {log} 2>&1"
+if GPAL_SIDE != DATABASE:  # under the follow-up's own config, rule build_database makes it
+
+    rule reference_gpal_side:
+        """gpal's run of the same design, when it is missing: its own Snakemake run with its
+        config files (results in gpal_results), given every core this run has."""
+        output:
+            database=GPAL_SIDE,
+        conda:
+            ENV
+        log:
+            in_results("logs/reference_gpal_side.log"),
+        threads: workflow.cores
+        resources:
+            mem_mb=6000,
+            runtime=600,
+        params:
+            configs=" ".join(REFERENCE["gpal_configs"]),
+            results=lambda w, output: os.path.dirname(output.database),
+        shell:
+            "snakemake --nolock --cores {threads} --configfile {params.configs}"
+            " --config results_dir={params.results} -- {output.database} > {log} 2>&1"
 
 
 rule reference_followup:
