@@ -143,6 +143,43 @@ def test_a_failing_query_is_one_line_and_writes_nothing(
     assert not out.exists() and list(tmp_path.iterdir()) == []
 
 
+@pytest.mark.parametrize(
+    "sql",
+    [
+        "COPY trials TO '{out}'",
+        "SELECT 1; COPY (SELECT * FROM trials) TO '{out}' (FORMAT parquet)",
+        "EXPORT DATABASE '{out}'",
+        "ATTACH '{out}' AS other",
+        "SET profiling_output = '{out}'",
+        "PRAGMA enable_profiling = 'json'",
+    ],
+)
+def test_a_query_that_would_write_is_refused_and_writes_nothing(
+    database: Path, tmp_path: Path, sql: str
+) -> None:
+    target = tmp_path / "written"
+    line = _one_line(
+        run_gpal("query", "--database", str(database), sql.format(out=target), cwd=tmp_path)
+    )
+    assert "gpal query only reads" in line
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_pipe_closed_early_ends_the_query_quietly(database: Path, tmp_path: Path) -> None:
+    import subprocess
+    import sys
+
+    sql = "SELECT * FROM range(200000)"
+    command = (
+        f"{sys.executable} -m gpal.cli query --database {database} --format csv '{sql}' | head -n 2"
+    )
+    result = subprocess.run(
+        ["bash", "-o", "pipefail", "-c", command], capture_output=True, text=True, cwd=tmp_path
+    )
+    assert result.stdout.splitlines()[0].strip('"') == "range"
+    assert result.stderr == ""  # no "cannot read or write" line, no traceback
+
+
 def _as_if_from_a_newer_duckdb(database: Path, out: Path) -> None:
     """Copy ``database`` with a storage version no DuckDB of today reads, and the header's
     checksum recomputed as DuckDB computes it (xor of each 8-byte word times a constant)."""

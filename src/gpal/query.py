@@ -1,14 +1,17 @@
 """`gpal query`: SQL against the results database, printed as a table or saved as a file.
 
 The database is opened read-only, so a query can never change it (and never blocks the
-pipeline's own readers). The result of the last statement is printed as an aligned table,
-or written as CSV or Parquet; a failure (a syntax error, an unknown table or column, a
+pipeline's own readers), and a statement that would write elsewhere (``COPY ... TO``,
+``EXPORT``, ``ATTACH``, ``INSTALL``, or a setting that writes a file, such as profiling
+or log output) is refused before anything runs: a query writes nowhere. The result of
+the last statement is printed as an aligned table, or written as CSV or Parquet; a failure (a syntax error, an unknown table or column, a
 missing database, one written by a newer DuckDB) is one line naming the problem and the
 fix, and no output file is written.
 """
 
 from __future__ import annotations
 
+import re
 import sys
 from pathlib import Path
 from typing import TextIO
@@ -29,10 +32,50 @@ class QueryError(ValueError):
     """A query could not be run; the message says why and what to do."""
 
 
+#: Statement types that write files or reach outside the database (a write to the database
+#: itself is refused by DuckDB, which opened it read-only).
+WRITING = frozenset(
+    {
+        duckdb.StatementType.COPY,
+        duckdb.StatementType.COPY_DATABASE,
+        duckdb.StatementType.EXPORT,
+        duckdb.StatementType.ATTACH,
+        duckdb.StatementType.DETACH,
+        duckdb.StatementType.LOAD,
+        duckdb.StatementType.EXTENSION,
+    }
+)
+#: Session options that make DuckDB write files (or load code): refused in SET and PRAGMA.
+WRITING_OPTION = re.compile(r"profil|log|output|path|directory|extension|external|secret", re.I)
+OPTION = re.compile(r"^\s*(?:SET|RESET|PRAGMA)\s+(?:(?:GLOBAL|SESSION|LOCAL)\s+)?(\w+)", re.I)
+
+
+def writing_statement(text: str) -> str | None:
+    """The first statement of ``text`` that would write or change more than this session's
+    reading (its type or option), or None; a parse error is left to DuckDB to report."""
+    try:
+        statements = duckdb.extract_statements(text)
+    except duckdb.Error:
+        return None
+    for statement in statements:
+        if statement.type in WRITING or statement.query.lstrip().upper().startswith("COPY"):
+            return statement.type.name
+        option = OPTION.match(statement.query)
+        if option and WRITING_OPTION.search(option.group(1)):
+            return f"{statement.type.name} {option.group(1)}"
+    return None
+
+
 def run_query(database: Path, text: str) -> pa.Table | None:
     """The result of the last statement of ``text`` (None if it returns no rows at all)."""
     if not text.strip():
         raise QueryError('the query is empty: pass SQL, e.g. gpal query "SELECT * FROM summary"')
+    writing = writing_statement(text)
+    if writing is not None:
+        raise QueryError(
+            f"gpal query only reads, and this query holds a {writing} statement: save a "
+            "result with --out FILE, or run DuckDB itself on a copy of the database"
+        )
     with connect_read_only(Path(database)) as con:
         try:
             relation = con.sql(text)  # runs every statement; the last one's rows, if any

@@ -42,9 +42,15 @@ def cmd_build_db(args: argparse.Namespace) -> None:
 
 
 def cmd_query(args: argparse.Namespace) -> None:
-    """Run SQL (inline or from ``--file``) on the database; print or write the result."""
+    """Run SQL (inline or from ``--file``) on the database; print or write the result.
+
+    Printed to a pipe that closes early (``gpal query ... | head``), it ends quietly, as
+    Unix tools do (SIGPIPE's default action), not with an error."""
+    import signal
+
     from gpal.query import run_query, write_result
 
+    signal.signal(signal.SIGPIPE, signal.SIG_DFL)
     if (args.sql is None) == (args.file is None):
         fail('give the SQL inline (gpal query "SELECT ...") or with --file FILE, not both')
     if args.file is not None:
