@@ -4,9 +4,9 @@ The database is opened read-only, so a query can never change it (and never bloc
 pipeline's own readers), and a statement that would write elsewhere (``COPY ... TO``,
 ``EXPORT``, ``ATTACH``, ``INSTALL``, or a setting that writes a file, such as profiling
 or log output) is refused before anything runs: a query writes nowhere. The result of
-the last statement is printed as an aligned table, or written as CSV or Parquet; a failure (a syntax error, an unknown table or column, a
-missing database, one written by a newer DuckDB) is one line naming the problem and the
-fix, and no output file is written.
+the last statement is printed as an aligned table, or written as CSV or Parquet; a
+failure (a syntax error, an unknown table or column, a missing database, one written by
+a newer DuckDB) is one line naming the problem and the fix, and no output file is written.
 """
 
 from __future__ import annotations
