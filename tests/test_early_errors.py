@@ -111,6 +111,14 @@ CONFIG_CASES = {
         ["120084 trials", "more than 100000"],
     ),
     "NaN in the config": ("trial:\n  budget_fraction: .nan\n", ["budget_fraction", "finite"]),
+    "a strategy written twice": (
+        "strategies:\n  gpal: {seeds: 1}\n  spiral: {seeds: 1}\n  gpal: {seeds: 3}\n",
+        ["bad.yaml line 4", "key 'gpal' appears twice", "keep one"],
+    ),
+    "surfaces written twice": (
+        "surfaces: [parabola]\nsurfaces: [lunar_3km]\n",
+        ["bad.yaml line 2", "key 'surfaces' appears twice"],
+    ),
 }
 
 

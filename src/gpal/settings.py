@@ -49,6 +49,35 @@ def config_error(message: object) -> SystemExit:
     return SystemExit(f"config: {lines[0] if lines else 'invalid'}")
 
 
+class _UniqueKeyLoader(yaml.SafeLoader):
+    """A YAML loader that refuses a mapping with the same key twice (PyYAML keeps the
+    last one silently, so a strategy or ``surfaces:`` written twice would vanish)."""
+
+    def construct_mapping(self, node: yaml.MappingNode, deep: bool = False) -> dict:
+        seen: set[object] = set()
+        for key_node, _ in node.value:
+            key = self.construct_object(key_node, deep=deep)
+            if key in seen:
+                raise SettingsError(
+                    f"line {key_node.start_mark.line + 1}: key {key!r} appears twice in one "
+                    "mapping (YAML keeps only the last): keep one"
+                )
+            seen.add(key)
+        return super().construct_mapping(node, deep=deep)
+
+
+def duplicate_key_problem(path: Path) -> str | None:
+    """``FILE line N: key 'k' appears twice ...`` for a config file with a repeated key,
+    else None (a file that is not valid YAML is left to Snakemake's own message)."""
+    try:
+        yaml.load(Path(path).read_text(), Loader=_UniqueKeyLoader)
+    except SettingsError as err:
+        return f"{path} {err}"
+    except (OSError, yaml.YAMLError):
+        return None
+    return None
+
+
 def error_line(error: jsonschema.ValidationError, prefix: str = "config") -> str:
     """One line naming the offending key (or value) and the fix, for a jsonschema error."""
     where = ".".join(str(part) for part in error.absolute_path)

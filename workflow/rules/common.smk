@@ -120,6 +120,18 @@ def check_plan(config):
         )
 
 
+def check_config_files():
+    """Each config file this run merges names every key once: YAML would keep the last
+    of two silently (else one line, then exit 1)."""
+    from gpal.settings import duplicate_key_problem
+
+    for path in workflow.configfiles:
+        problem = duplicate_key_problem(path)
+        if problem:
+            raise config_error(problem)
+
+
+check_config_files()
 CATALOG = load_config_catalog()
 validate_config(config, CATALOG)
 # check_plan(config) runs in the Snakefile, once the strategy rule files (and the plugin
