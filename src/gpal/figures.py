@@ -37,10 +37,37 @@ STRATEGY_COLOURS = {
     "boustrophedon": "tab:orange",
     "gpal": "tab:green",
     "gpal_jump": "tab:red",
+    "gpal_norm": "tab:purple",
 }
-SPARE_COLOURS = ("tab:purple", "tab:brown", "tab:pink", "tab:olive", "tab:cyan", "tab:gray")
+SPARE_COLOURS = ("tab:brown", "tab:pink", "tab:olive", "tab:cyan", "tab:gray")
 #: Line styles by horizon rank (numeric order), for the learning curves.
-HORIZON_STYLES = ("-", "--", ":", "-.", (0, (5, 1, 1, 1)), (0, (1, 3)))
+#: One line style per horizon a built-in strategy declares (none shared, so no two curves
+#: of one strategy look alike), fixed by the horizon itself, so it is the same in every
+#: figure and run; any other horizon gets one of them with a marker, chosen from its text.
+HORIZON_STYLES: dict[str, str | tuple] = {
+    "1": "-",
+    "2": "--",
+    "3": ":",
+    "4": "-.",
+    "5": (0, (5, 1, 1, 1)),
+    "7": (0, (1, 3)),
+    "10": (0, (3, 1, 1, 1, 1, 1)),
+    "global": (0, (8, 3)),
+}
+SPARE_MARKERS = ("^", "s", "D", "v", "P", "X")
+
+
+def horizon_style(horizon: str) -> dict[str, object]:
+    """The line style (and, for a horizon no built-in strategy declares, marker) of a
+    horizon in every figure."""
+    if horizon in HORIZON_STYLES:
+        return {"linestyle": HORIZON_STYLES[horizon], "marker": None}
+    pick = zlib.crc32(horizon.encode())
+    styles = list(HORIZON_STYLES.values())
+    return {
+        "linestyle": styles[pick % len(styles)],
+        "marker": SPARE_MARKERS[pick % len(SPARE_MARKERS)],
+    }
 
 
 def strategy_colour(strategy: str) -> str:
@@ -116,19 +143,19 @@ def curves_by_config(
 ) -> tuple[plt.Figure, np.ndarray]:
     """Two log-scale panels, ``y`` against samples and against distance, one line per
     strategy x horizon of ``curves``: colour is the strategy, line style the horizon
-    (numeric order), and a curve of fewer than 3 points is drawn with markers."""
-    horizons = sorted({str(h) for h in curves.horizon}, key=horizon_key)
+    (:func:`horizon_style`), and a curve of fewer than 3 points is drawn with markers."""
     fig, axes = plt.subplots(1, 2, figsize=(12, 4.5), layout="constrained")
     for strategy, horizon in ordered_configs(curves):
         group = curves[(curves.strategy == strategy) & (curves.horizon == horizon)]
         style = dict(
             color=strategy_colour(strategy),
-            linestyle=HORIZON_STYLES[horizons.index(str(horizon)) % len(HORIZON_STYLES)],
+            **horizon_style(str(horizon)),
             lw=1.3,
-            marker="o" if len(group) < 3 else None,  # a curve of one model is a point
             ms=4,
             label=label(strategy, str(horizon)),
         )
+        if len(group) < 3:  # a curve of one model is a point
+            style["marker"] = style["marker"] or "o"
         axes[0].plot(group.samples, group[y], **style)
         axes[1].plot(group.distance, group[y], **style)
     for ax, xlabel in zip(axes, xlabels, strict=True):
