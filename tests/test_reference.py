@@ -228,3 +228,33 @@ def test_the_reference_target_runs_the_real_scripts_offline(tmp_path: Path) -> N
     report = (workdir / "results/reference_tiny/reference/followup.md").read_text()
     assert "gpal and the authors' scripts: parabola_uniform" in report
     assert "Speed: CPU seconds per sample" in report
+
+
+#: A real run of the conventional script (parabola, seed 0, its loop cut to 4 iterations)
+#: as `gpal reference-trial` saved it: the reader is tested on the scripts' own output.
+SAVED_RUN = Path(__file__).parent / "data" / "reference_conventional_parabola_uniform_seed0.npz"
+
+
+def test_the_reader_turns_a_saved_run_of_the_real_script_into_a_gpal_trace() -> None:
+    from gpal.reference.scripts import script
+    from gpal.surfaces import build_surface, load_catalog
+
+    run, about = load_run(SAVED_RUN)
+    assert about["script"] == "conventional" and about["max_iterations"] == 4
+    surface = build_surface(load_catalog()["parabola_uniform"])
+    traces = reference_traces(run, about, script("conventional"), surface)
+    trace, config = traces["a"]
+    n0 = config["n0"]
+    assert len(trace) == n0 + 4 and config["budget_samples"] == n0 + 4
+    assert trace.phase.tolist() == ["init"] * n0 + ["explore"] * 4
+    assert trace.cell.is_unique and trace.stop_reason.iloc[-1] == "budget"
+    # the script trains this policy on the noiseless truth (D2): y_obs is what it learned
+    assert np.allclose(trace.y_obs, trace.y_true)
+    modelled = trace.dropna(subset=["rmse_true"])
+    assert modelled.step.tolist() == list(range(n0 - 1, n0 + 3))  # none on the last sample
+    last = [m for m in run.models if m.n_train == n0 + 3][-1]
+    cells = cell_map(run, surface)
+    ours = np.empty(surface.size)
+    ours[cells] = last.mean
+    expected = np.sqrt(np.mean((ours - surface.truth) ** 2))
+    assert modelled.rmse_true.iloc[-1] == pytest.approx(expected, rel=1e-12)
