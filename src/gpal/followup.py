@@ -34,9 +34,9 @@ def followup_results(con: duckdb.DuckDBPyConnection) -> Results:
     return Results(trials, label)
 
 
-FINDING_COLUMNS = [
-    "finding", "paper", "ours", "authors", "verdict", "reason", "cause", "evidence"
-]  # fmt: skip
+FINDING_COLUMNS = ["finding", "paper", "ours", "verdict", "reason", "cause", "evidence"]
+#: With a reference run, the authors' scripts' value follows ours.
+REFERENCE_FINDING_COLUMNS = [*FINDING_COLUMNS[:3], "authors", *FINDING_COLUMNS[3:]]
 
 
 def evaluate(results: Results, authors: Results | None = None) -> pd.DataFrame:
@@ -49,7 +49,9 @@ def evaluate(results: Results, authors: Results | None = None) -> pd.DataFrame:
         why = partial(explain, claim, results, SQUARED_STEP)
         verdict = verdict_row(claim.check(results), why, theirs)
         rows.append({"finding": claim.text, "paper": claim.paper, **verdict})
-    return pd.DataFrame(rows, columns=FINDING_COLUMNS)
+    return pd.DataFrame(
+        rows, columns=REFERENCE_FINDING_COLUMNS if authors is not None else FINDING_COLUMNS
+    )
 
 
 # --- tables and the section ----------------------------------------------------------
