@@ -103,8 +103,8 @@ def headline(
     if authors_trials:
         lines.append(
             f"The authors' own scripts, run here ({authors_trials} trials), miss "
-            f"{causes.get(REFERENCE, 0)} of the {len(missed)} as gpal does; "
-            f"{causes.get(GPAL_DIFFERS, 0)} are gpal's alone (traced in docs/reference.md)."
+            f"{causes.get(REFERENCE, 0)} of the {len(missed)} as gpal does; gpal alone "
+            f"misses {causes.get(GPAL_DIFFERS, 0)} (traced in docs/reference.md)."
         )
     return lines
 
