@@ -173,3 +173,12 @@ def test_a_stopping_rule_ends_a_trial_early_and_the_trace_says_why(tmp_path: Pat
     assert len(trace) < 20 and trace.stop_reason.iloc[-1] == "rule:variance_ratio"
     config = read_metadata(out)["gpal.trial_config"]
     assert config["stop"] == "variance_ratio" and config["stopping"] == settings["stopping"]
+
+
+def test_version_names_the_package_version(tmp_path) -> None:
+    from workflow_runs import run_gpal
+
+    from gpal import __version__
+
+    done = run_gpal("--version", cwd=tmp_path)
+    assert done.returncode == 0 and done.stdout.strip() == f"gpal {__version__}"

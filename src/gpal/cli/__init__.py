@@ -41,7 +41,10 @@ SUBCOMMANDS = (
 
 
 def build_parser() -> Parser:
+    from gpal import __version__
+
     parser = Parser(prog="gpal", description=__doc__.splitlines()[0])
+    parser.add_argument("--version", action="version", version=f"gpal {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=Parser)
     for add in SUBCOMMANDS:
         add(sub)
