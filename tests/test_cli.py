@@ -182,3 +182,19 @@ def test_version_names_the_package_version(tmp_path) -> None:
 
     done = run_gpal("--version", cwd=tmp_path)
     assert done.returncode == 0 and done.stdout.strip() == f"gpal {__version__}"
+
+
+def test_gpal_trial_takes_the_pipelines_fit_mode_and_says_which(tmp_path) -> None:
+    from workflow_runs import run_gpal
+
+    from gpal.gp.schedule import DEFAULT_MODE
+    from gpal.storage import read_metadata
+
+    out = tmp_path / "t.parquet"
+    done = run_gpal(
+        "trial", "--surface", "parabola", "--strategy", "gpal", "--horizon", "1", "--seed", "0",
+        "--settings-json", '{"budget_samples": 12}', "--out", str(out), cwd=tmp_path,
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    assert done.stderr.splitlines()[0].endswith(f"fit mode {DEFAULT_MODE}, 441 cells")
+    assert read_metadata(out)["gpal.trial_config"]["fit"]["mode"] == DEFAULT_MODE == "fast"

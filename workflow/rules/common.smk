@@ -375,8 +375,10 @@ def expected_settings():
 
 
 def trial_fit_mode(strategy):
+    from gpal.gp.schedule import DEFAULT_MODE
+
     fit = {**config["trial"]["fit"], **config["strategies"].get(strategy, {}).get("fit", {})}
-    return fit.get("mode", "paper")
+    return fit.get("mode", DEFAULT_MODE)
 
 
 def surface_cells(surface):
@@ -404,7 +406,9 @@ def trial_runtime(wildcards, attempt):
     Paper mode refits at every sample, ~n^3 each: measured ~1 min for the parabola's 221
     samples on one core, so 3 (221-sample units)^3 minutes (Townsend's 1301 samples: ~10 h);
     fast mode takes seconds to minutes. A retry doubles it."""
-    mode = getattr(wildcards, "fit", None) or config["trial"]["fit"].get("mode", "paper")
+    from gpal.gp.schedule import DEFAULT_MODE
+
+    mode = getattr(wildcards, "fit", None) or config["trial"]["fit"].get("mode", DEFAULT_MODE)
     samples = surface_budget(wildcards.surface)
     minutes = 3 * (samples / 221) ** 3 if mode == "paper" else 5
     return int(max(10, round(minutes))) * attempt

@@ -115,7 +115,7 @@ class _ProgressLine:
 def cmd_trial(args: argparse.Namespace) -> None:
     import torch
 
-    from gpal.gp.schedule import FitSettings
+    from gpal.gp.schedule import DEFAULT_MODE, FitSettings
     from gpal.settings import check_stopping_settings, check_trial_settings
     from gpal.simulate import TrialConfig, run_trial
 
@@ -127,7 +127,9 @@ def cmd_trial(args: argparse.Namespace) -> None:
     fit_settings = dict(settings.pop("fit", {}))  # type: ignore[call-overload]
     if args.fit and fit_settings.get("mode", args.fit) != args.fit:
         fail(f"--fit {args.fit} contradicts fit.mode {fit_settings['mode']!r} in --settings-json")
-    fit = FitSettings(**{**fit_settings, "mode": args.fit or fit_settings.get("mode", "paper")})
+    fit = FitSettings(
+        **{**fit_settings, "mode": args.fit or fit_settings.get("mode", DEFAULT_MODE)}
+    )
     if args.stop and settings.get("stop", args.stop) != args.stop:
         fail(f"--stop {args.stop} contradicts stop {settings['stop']!r} in --settings-json")
     if args.stop:
@@ -152,6 +154,7 @@ def cmd_trial(args: argparse.Namespace) -> None:
         check_writable(Path(args.shadow_out))
     surface = _load_surface(args)
     label = f"{args.surface}/{args.strategy}/h={args.horizon}/seed={args.seed}"
+    print(f"{label}: fit mode {fit.mode}, {surface.size} cells", file=sys.stderr, flush=True)
     shadow = None
     if args.shadow_every is not None:
         from gpal.benchmarks.shadow import ShadowFits
@@ -234,7 +237,7 @@ def add_trial(sub: Subcommands) -> None:
     trial.add_argument(
         "--fit",
         choices=("paper", "fast"),
-        help="GP fit mode (default: settings' fit.mode, else paper)",
+        help="GP fit mode (default: settings' fit.mode, else gpal.gp.schedule.DEFAULT_MODE, fast)",
     )
     trial.add_argument(
         "--settings-json", help="JSON: n0, budget_fraction, budget_samples, base_seed, fit, ..."

@@ -9,6 +9,11 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+#: The fit mode a run takes when its settings name none: `gpal trial` and the pipeline
+#: alike (workflow/config.yaml states it too). ``fast``, which the calibrated rule of
+#: ``snakemake -j2 fast_vs_paper`` allows (docs/fit_modes.md).
+DEFAULT_MODE = "fast"
+
 
 @dataclass(frozen=True)
 class FitSettings:
@@ -56,7 +61,7 @@ class FitSettings:
     the metrics are those of paper mode.
     """
 
-    mode: str = "paper"
+    mode: str = "paper"  # the reference; runs take DEFAULT_MODE unless told otherwise
     iterations: int = 100
     lr: float = 0.1
     warm_iterations: int = 0
