@@ -33,7 +33,8 @@ lunar_6km:
 # The follow-up study's surfaces (arXiv 2411.00137; workflow/config_followup.yaml), all
 # with the scripts' uniform noise U[0, sqrt(0.02)) (docs/algorithm.md D1): the parabola
 # on its own grid, Townsend on [-2.5:0.25:2.5]^2 (21 x 21), and the 6 km crater crop
-# with that noise added to the LAMP values (the seed paper's lunar runs are noiseless).
+# with that noise added to the LAMP values (the seed paper's lunar runs are noiseless, and
+# so are the follow-up scripts' own: docs/algorithm.md D20).
 parabola_uniform: {kind: parabola, noise_model: uniform, noise_variance: 0.02}
 townsend_coarse_uniform: {kind: townsend, dx: 0.25, noise_model: uniform, noise_variance: 0.02}
 
