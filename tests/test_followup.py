@@ -67,6 +67,24 @@ def test_a_distance_finding_met_with_squared_steps_has_cause_definition() -> Non
     assert row.cause == DEFINITION and "D4" in row.evidence
 
 
+def test_the_authors_scripts_decide_whose_miss_it_is() -> None:
+    """A miss the scripts share is *reference*; one they avoid, under our definitions or
+    their squared steps (D4), is *gpal differs*, its evidence keeping gpal's own cause."""
+    from gpal.causes import GPAL_DIFFERS, REFERENCE
+
+    claim = next(c for c in FINDINGS if c.text == "best d_c: 2 dx")
+    ours = _results({ONE: {"d_c": 0.5, "d_c_sq": 0.5}})  # gpal misses under both
+    shared = evaluate(ours, _results({ONE: {"d_c": 0.5, "d_c_sq": 0.5}})).set_index("finding")
+    assert shared.loc[claim.text, "cause"] == REFERENCE
+    assert (
+        "missed under D4" in shared.loc[claim.text, "authors"] + shared.loc[claim.text, "evidence"]
+    )
+    squared = _results({ONE: {"d_c": 0.5}, TWO: {"d_c_sq": 0.2}})  # theirs, with D4 only
+    theirs = evaluate(ours, squared).set_index("finding").loc[claim.text]
+    assert theirs.cause == GPAL_DIFFERS and "(reproduced)" in theirs.authors
+    assert "on gpal's trials: design" in theirs.evidence  # D15 explains gpal's miss
+
+
 def test_a_finding_lost_by_less_than_the_spread_has_cause_spread() -> None:
     claim = next(c for c in FINDINGS if c.text == "worst d_c: conventional")
     results = _results({CONVENTIONAL: {"d_c": 3.0}, NORMALIZED: {"d_c": 3.05}}, spread=0.1)

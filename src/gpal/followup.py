@@ -19,7 +19,17 @@ import duckdb
 import pandas as pd
 
 from gpal.causes import CAUSES, GPAL_DIFFERS, REFERENCE, REFERENCE_CAUSES
-from gpal.checks import NOT, NOT_RUN, PARTLY, REPRODUCED, Results, explain, verdict_row
+from gpal.checks import (
+    NOT,
+    NOT_RUN,
+    PARTLY,
+    REPRODUCED,
+    Claim,
+    Outcome,
+    Results,
+    explain,
+    verdict_row,
+)
 from gpal.database_read import connect_read_only
 from gpal.files import write_csv, write_text
 from gpal.followup_claims import FINDINGS, METRICS, POLICIES, SQUARED_STEP, label
@@ -39,13 +49,28 @@ FINDING_COLUMNS = ["finding", "paper", "ours", "verdict", "reason", "cause", "ev
 REFERENCE_FINDING_COLUMNS = [*FINDING_COLUMNS[:3], "authors", *FINDING_COLUMNS[3:]]
 
 
+def authors_outcome(claim: Claim, authors: Results) -> Outcome:
+    """The finding's check on the authors' trials, under our definitions and, where that
+    misses, under each of the scripts' own (:data:`SQUARED_STEP`): a miss of the scripts
+    is only called one when no definition reproduces the finding on their trials."""
+    first = claim.check(authors)
+    if first.verdict in (REPRODUCED, NOT_RUN):
+        return first
+    for definition, columns in SQUARED_STEP:
+        again = claim.check(authors.redefined(columns))
+        if again.verdict == REPRODUCED:
+            return Outcome(again.ours, again.verdict, f"under {definition}: {again.reason}")
+    tried = ", ".join(definition for definition, _ in SQUARED_STEP)
+    return Outcome(first.ours, first.verdict, f"{first.reason}; missed under {tried} too")
+
+
 def evaluate(results: Results, authors: Results | None = None) -> pd.DataFrame:
     """One row per finding: ours, the authors' scripts' (the same check on ``authors``,
     the reference run's trials; "not run" without one), verdict, and for a miss its
     cause and evidence."""
     rows = []
     for claim in FINDINGS:
-        theirs = claim.check(authors) if authors is not None else None
+        theirs = authors_outcome(claim, authors) if authors is not None else None
         why = partial(explain, claim, results, SQUARED_STEP)
         verdict = verdict_row(claim.check(results), why, theirs)
         rows.append({"finding": claim.text, "paper": claim.paper, **verdict})
