@@ -196,5 +196,6 @@ def test_gpal_trial_takes_the_pipelines_fit_mode_and_says_which(tmp_path) -> Non
         "--settings-json", '{"budget_samples": 12}', "--out", str(out), cwd=tmp_path,
     )  # fmt: skip
     assert done.returncode == 0, done.stderr
-    assert done.stderr.splitlines()[0].endswith(f"fit mode {DEFAULT_MODE}, 441 cells")
+    first = next(line for line in done.stderr.splitlines() if "samples (" in line)
+    assert first.endswith(f", fit mode {DEFAULT_MODE}")
     assert read_metadata(out)["gpal.trial_config"]["fit"]["mode"] == DEFAULT_MODE == "fast"

@@ -94,18 +94,21 @@ def _load_surface(args: argparse.Namespace):  # -> Surface
 
 
 class _ProgressLine:
-    """One stderr line per 10 % of the budget."""
+    """One stderr line per 10 % of the budget; the first also names the fit mode."""
 
-    def __init__(self, label: str) -> None:
+    def __init__(self, label: str, fit_mode: str) -> None:
         self.label = label
+        self.first_suffix = f", fit mode {fit_mode}"
         self.started = time.perf_counter()
         self.next_decile = 1
 
     def __call__(self, done: int, total: int) -> None:
         while done * 10 >= self.next_decile * total and self.next_decile <= 10:
             elapsed = time.perf_counter() - self.started
+            suffix = self.first_suffix if self.next_decile == 1 else ""
             print(
-                f"{self.label}: {done}/{total} samples ({self.next_decile * 10}%), {elapsed:.1f} s",
+                f"{self.label}: {done}/{total} samples ({self.next_decile * 10}%), "
+                f"{elapsed:.1f} s{suffix}",
                 file=sys.stderr,
                 flush=True,
             )
@@ -154,7 +157,6 @@ def cmd_trial(args: argparse.Namespace) -> None:
         check_writable(Path(args.shadow_out))
     surface = _load_surface(args)
     label = f"{args.surface}/{args.strategy}/h={args.horizon}/seed={args.seed}"
-    print(f"{label}: fit mode {fit.mode}, {surface.size} cells", file=sys.stderr, flush=True)
     shadow = None
     if args.shadow_every is not None:
         from gpal.benchmarks.shadow import ShadowFits
@@ -169,7 +171,7 @@ def cmd_trial(args: argparse.Namespace) -> None:
 
         shadow = ShadowFits(surface, fit, args.shadow_every, progress=said)
     cpu, wall = time.process_time(), time.perf_counter()
-    trace = run_trial(surface, config, progress=_ProgressLine(label), observer=shadow)
+    trace = run_trial(surface, config, progress=_ProgressLine(label, fit.mode), observer=shadow)
     timing = {"cpu_seconds": time.process_time() - cpu, "wall_seconds": time.perf_counter() - wall}
     if shadow is not None:
         from gpal.storage import write_table
