@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from gpal.gp.schedule import DEFAULT_MODE
 from gpal.grid import Grid
 from gpal.storage import read_metadata, read_trace, write_surface
 from gpal.surfaces import Surface
@@ -113,7 +114,9 @@ def test_tiny_trial_runs_and_reports_progress(tmp_path: Path) -> None:
     assert trace["rmse_true"].notna().sum() == 8  # models from n0 = 3 samples on
     config = read_metadata(out)["gpal.trial_config"]
     assert (
-        config["n0"] == 3 and config["fit"]["iterations"] == 5 and config["fit"]["mode"] == "paper"
+        config["n0"] == 3
+        and config["fit"]["iterations"] == 5
+        and config["fit"]["mode"] == DEFAULT_MODE  # the pipeline's, when none is named
     )
     assert sorted(p.name for p in out.parent.iterdir()) == [out.name]
 

@@ -139,7 +139,7 @@ if GPAL_SIDE != DATABASE:  # under the follow-up's own config, rule build_databa
             ENV
         log:
             in_results("logs/reference_gpal_side.log"),
-        threads: workflow.cores
+        threads: lambda wildcards: workflow.cores  # every core (read only when it runs)
         resources:
             mem_mb=6000,
             runtime=600,
