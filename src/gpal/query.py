@@ -45,14 +45,19 @@ WRITING = frozenset(
         duckdb.StatementType.EXTENSION,
     }
 )
-#: Session options that make DuckDB write files (or load code): refused in SET and PRAGMA.
+#: Words in an option's name that mark it as one that writes a file or loads code (e.g.
+#: ``profiling_output``, ``log_query_path``, ``allow_unsigned_extensions``): a SET or
+#: PRAGMA of such an option is refused, any other setting only changes this session.
 WRITING_OPTION = re.compile(r"profil|log|output|path|directory|extension|external|secret", re.I)
+#: The option a SET, RESET or PRAGMA statement names (its first word after the scope).
 OPTION = re.compile(r"^\s*(?:SET|RESET|PRAGMA)\s+(?:(?:GLOBAL|SESSION|LOCAL)\s+)?(\w+)", re.I)
 
 
 def writing_statement(text: str) -> str | None:
-    """The first statement of ``text`` that would write or change more than this session's
-    reading (its type or option), or None; a parse error is left to DuckDB to report."""
+    """What the first statement of ``text`` that writes outside the database is (its
+    statement type, with the option for a SET or PRAGMA), or None. A COPY that DuckDB
+    parses as a PRAGMA (``COPY FROM DATABASE``) counts too. Text that does not parse
+    returns None, so that DuckDB reports the syntax error itself."""
     try:
         statements = duckdb.extract_statements(text)
     except duckdb.Error:

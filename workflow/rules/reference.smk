@@ -71,7 +71,6 @@ rule reference_run:
         flags=lambda w, input: plan.run_flags(
             REFERENCE,
             config["trial"]["base_seed"],
-            ["lamp", "ice", "dem"] if plan.is_lunar(w.surface) else [],
             dict(zip(["lamp", "ice", "dem"], input.lunar)),
         ),
     shell:

@@ -229,8 +229,9 @@ class _Watchdog(threading.Thread):
         while not self.done.wait(min(1.0, self.seconds / 4)):
             if self.say is not None and time.monotonic() - last_said > self.every:
                 last_said = time.monotonic()
-                models = sum(1 for record, _ in self.observer.models)
-                self.say(f"policy {self.observer.policy}: {models} models so far")
+                self.say(
+                    f"policy {self.observer.policy}: {len(self.observer.models)} models so far"
+                )
             idle = time.monotonic() - self.observer.last_progress
             if self.armed and idle > self.seconds:
                 self.armed = False

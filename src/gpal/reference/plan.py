@@ -4,7 +4,7 @@ rules (workflow/rules/reference.smk) hold paths and call these."""
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 
 from gpal.reference.scripts import LUNAR_INPUTS, SCRIPTS, SURFACE_ARGUMENT, Policy
 
@@ -33,14 +33,11 @@ def is_lunar(surface: str) -> bool:
     return SURFACE_ARGUMENT[surface] == "Lunar"
 
 
-def run_flags(
-    reference: Mapping[str, object], base_seed: int, input_roles: Sequence[str], inputs: Mapping
-) -> str:
+def run_flags(reference: Mapping[str, object], base_seed: int, inputs: Mapping[str, str]) -> str:
     """`gpal reference-trial` flags beyond the script and surface: the lunar rasters
-    (``inputs`` by role), the stall guard, the seed base and the plotting and cap options."""
-    flags = [
-        f"--input {role}={inputs[role]}" for role in LUNAR_INPUTS.values() if role in input_roles
-    ]
+    (``inputs``, role -> path, empty off the crater), the stall guard, the seed base and
+    the plotting and cap options."""
+    flags = [f"--input {role}={inputs[role]}" for role in LUNAR_INPUTS.values() if role in inputs]
     flags += [f"--stall-seconds {reference['stall_seconds']}", f"--base-seed {base_seed}"]
     if reference["plotting"]:
         flags.append("--plotting")
