@@ -72,6 +72,8 @@ FAKE = Script(
     "fake.py",
     "nobody/nothing@0",
     (Policy("a", "gpal_jump", "global", "A"), Policy("b", "gpal_jump", "1", "B")),
+    study="followup",
+    surfaces={"square": ("Square",)},
 )
 
 
@@ -97,6 +99,78 @@ def test_statements_are_assigned_to_policies_by_the_scripts_variable_names() -> 
         "y_true = y_obs\n"
     ).body
     assert [statement_policy(node, ["a", "l"]) for node in body] == ["a", "l", None, None, None]
+
+
+def test_a_script_of_one_unsuffixed_policy_is_recognised_by_its_plain_names() -> None:
+    body = ast.parse(
+        "i_train = []\n"
+        "likelihood, model, optimizer, output, loss = GPtrain(X_train_GP, y_train_GP, 100)\n"
+        "BNN_model = dde.Model(data, net)\n"
+        "for i_train in range(sample_iter): pass\n"
+        "for i in range(10): pass\n"
+    ).body
+    assert [statement_policy(node, [""]) for node in body] == [None, "", None, "", None]
+
+
+#: The seed paper's verified script in the shared mirror (tests run offline from it).
+PAPER_SCRIPT = Path(__file__).resolve().parents[2] / "shared" / "reference" / "al_bnn_gp"
+
+
+def test_the_seed_papers_script_runs_patched_without_its_bnn_half(tmp_path: Path) -> None:
+    """The patch applies to the pinned file exactly, and what it leaves parses and holds
+    no BNN training; a file that is not the pinned one is refused with one line."""
+    from gpal.reference.harness import ReferenceRunError, apply_patch
+    from gpal.reference.scripts import PATCHES, script
+
+    spec = script("al_global")
+    original = PAPER_SCRIPT / spec.file
+    patched = apply_patch(original, PATCHES / spec.patch, tmp_path)
+    source = patched.read_text()
+    ast.parse(source)
+    assert "import deepxde" in original.read_text() and "import deepxde" not in source
+    start, end = "for i_train in range(sample_iter):", "#%% plot performance"
+    loop = source[source.index(start) : source.index(end)]
+    assert "BNN_model.train" not in loop and "plotBoth()" not in loop
+    assert "likelihood, model, optimizer, output, loss = GPtrain" in loop  # the GP half stays
+    changed = tmp_path / "changed" / spec.file
+    changed.parent.mkdir()
+    text = original.read_bytes()
+    changed.write_bytes(text.replace(b"training_iter = 100", b"training_iter = 50"))
+    with pytest.raises(ReferenceRunError, match="does not apply") as failure:
+        apply_patch(changed, PATCHES / spec.patch, tmp_path / "changed")
+    assert "\n" not in str(failure.value)
+
+
+def test_each_script_gets_its_own_command_line_for_a_gpal_surface() -> None:
+    from gpal.reference.scripts import is_lunar, script
+
+    assert script("constrained").argv("lunar_6km_uniform", 3) == [
+        "distance-constrained_AL.py", "Lunar", "seed3"
+    ]  # fmt: skip
+    assert script("al_nn").argv("parabola_noisy", 0) == [
+        "LBNN_GP_compare_activelearning.py", "parabola", "noise", "RBF", "4", "3", "1", "2"
+    ]  # fmt: skip
+    assert script("al_global").argv("lunar_3km", 0)[-2:] == ["1", "0"]
+    assert is_lunar("lunar_3km") and is_lunar("lunar_6km_uniform") and not is_lunar("parabola")
+    with pytest.raises(ValueError, match="no twin"):
+        script("al_nn").argv("townsend", 0)
+
+
+def test_the_plan_runs_each_study_s_scripts_on_its_own_surfaces_and_seeds() -> None:
+    from gpal.reference.plan import planned_runs, planned_traces
+
+    reference = {
+        "followup": {"surfaces": ["parabola_uniform"], "seeds": 1},
+        "paper": {"surfaces": ["parabola", "lunar_3km"], "seeds": 2},
+    }
+    runs = planned_runs(reference)
+    assert ("conventional", "parabola_uniform", 0) in runs
+    assert ("al_local", "lunar_3km", 1) in runs and len(runs) == 3 + 3 * 2 * 2
+    paper = planned_traces("{surface}/{strategy}/{horizon}/{seed}", reference, "paper")
+    assert "parabola/gpal/3/1" in paper and len(paper) == 3 * 2 * 2
+    assert len(planned_runs({"followup": None, "paper": reference["paper"]})) == 12
+    with pytest.raises(ValueError, match=r"reference\.paper\.surfaces holds 'townsend'"):
+        planned_runs({"paper": {"surfaces": ["townsend"], "seeds": 1}})
 
 
 def test_a_stalled_policy_ends_as_a_stall_and_the_scripts_next_policy_still_runs(fake_run) -> None:

@@ -26,6 +26,10 @@ raw_files:
   distance-normalized_AL.py:
     sha256: 501f8460a74b7c74299a458d4693152ec11af24a37cc4d7d7ac7a30fe5cee996
     url: https://raw.githubusercontent.com/xfyna/Action_Cost_AL/dfe0d0a5731b5ede750d0bcf4f65e879e600ad2d/distance-normalized_AL.py
+  # The seed paper's GP script (its BNN half cut by a patch kept in gpal, docs/reference.md).
+  LBNN_GP_compare_activelearning.py:
+    sha256: 1586fc21efd89bb20856d153c1c223366c652239c3bf537c8ce42e834dde1694
+    url: https://raw.githubusercontent.com/xfyna/AL-BNN-GP/5e0a1b459ede6e115b4a8233b09062aa5a49a0ef/LBNN_GP_compare_activelearning.py
   Shoemaker_280mIceExposures.tif:
     sha256: b351cdfe120baefea8f91cd1707833662033e36c541972a9f57d08f2426428e1
     url: https://raw.githubusercontent.com/xfyna/AL-BNN-GP/71c274bca437f0e573a5f891dfc980d2ed31e388/Shoemaker_280mIceExposures.tif
@@ -105,18 +109,29 @@ strategies:
 metrics:
   min_settled: 10
 
-# The authors' follow-up scripts run beside gpal (target `reference`, not part of `all`;
-# docs/reference.md): each script once per surface and seed, unchanged, seeded, plotting
-# off. gpal's side is the follow-up study (gpal_configs, results in gpal_results), which
-# the target builds first if it is missing.
+# The authors' scripts run beside gpal (target `reference`, not part of `all`;
+# docs/reference.md): each script of a study once per surface and seed, seeded, plotting
+# off. Per study: the surfaces and seeds, and gpal's run of the same design (gpal_configs,
+# results in gpal_results), which the target builds first if it is missing. A study left
+# out (or null) is not run.
 reference:
-  surfaces: [parabola_uniform, townsend_coarse_uniform, lunar_6km_uniform]
-  seeds: 10
   stall_seconds: 20
   plotting: false
   max_iterations: null
-  gpal_configs: [workflow/config_followup.yaml]
-  gpal_results: results/followup
+  # the follow-up's three scripts (xfyna/Action_Cost_AL) on its design
+  followup:
+    surfaces: [parabola_uniform, townsend_coarse_uniform, lunar_6km_uniform]
+    seeds: 10
+    gpal_configs: [workflow/config_followup.yaml]
+    gpal_results: results/followup
+  # the seed paper's GP script (xfyna/AL-BNN-GP), GPAL NN, local and global, on the
+  # surfaces whose grid it has (its Townsend grid is not the paper's, D13; its lunar crop
+  # is 3 km only); gpal's side is this default study
+  paper:
+    surfaces: [parabola, parabola_noisy, lunar_3km]
+    seeds: 6
+    gpal_configs: [workflow/config.yaml]
+    gpal_results: results
 
 # Stopping rules: when a rover could stop, from what it measured alone (never the truth).
 # `snakemake -j2 stopping` applies every rule to every trace of the run and writes

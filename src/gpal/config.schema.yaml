@@ -147,16 +147,9 @@ properties:
   reference:
     type: object
     additionalProperties: false
-    required: [surfaces, seeds, stall_seconds, plotting, gpal_configs, gpal_results]
+    required: [stall_seconds, plotting]
     description: the authors' scripts run beside gpal (target reference, docs/reference.md)
     properties:
-      surfaces:
-        type: array
-        minItems: 1
-        uniqueItems: true
-        items: {enum: [parabola_uniform, townsend_coarse_uniform, lunar_6km_uniform]}
-        description: gpal surfaces whose twins the follow-up scripts run
-      seeds: {type: integer, minimum: 1, description: "seeds 0..seeds-1 of every script"}
       stall_seconds:
         type: number
         exclusiveMinimum: 0
@@ -166,15 +159,22 @@ properties:
         type: ["integer", "null"]
         minimum: 1
         description: cap on the scripts' loop length (short test runs; null = theirs)
-      gpal_configs:
-        type: array
-        minItems: 1
-        items: {type: string}
-        description: config files (merged in order) of gpal's run of the same design
-      gpal_results:
-        type: string
-        pattern: "^[A-Za-z0-9_-][A-Za-z0-9_=.-]*(/[A-Za-z0-9_=.-]+)*$"
-        description: the results folder that run writes (its database is gpal's side)
+      followup:
+        description: the follow-up's scripts on its design (null = not run)
+        anyOf:
+          - type: "null"
+          - $ref: "#/$defs/reference_study"
+            properties:
+              surfaces:
+                items: {enum: [parabola_uniform, townsend_coarse_uniform, lunar_6km_uniform]}
+      paper:
+        description: the seed paper's GP script on its design (null = not run)
+        anyOf:
+          - type: "null"
+          - $ref: "#/$defs/reference_study"
+            properties:
+              surfaces:
+                items: {enum: [parabola, parabola_noisy, lunar_3km]}
   metrics:
     type: object
     additionalProperties: false
@@ -233,6 +233,26 @@ properties:
                     minItems: 1
                     items: {$ref: "#/$defs/rule_list"}
 $defs:
+  reference_study:
+    type: object
+    additionalProperties: false
+    required: [surfaces, seeds, gpal_configs, gpal_results]
+    properties:
+      surfaces:
+        type: array
+        minItems: 1
+        uniqueItems: true
+        description: gpal surfaces whose twins the study's scripts run
+      seeds: {type: integer, minimum: 1, description: "seeds 0..seeds-1 of every script"}
+      gpal_configs:
+        type: array
+        minItems: 1
+        items: {type: string}
+        description: config files (merged in order) of gpal's run of the same design
+      gpal_results:
+        type: string
+        pattern: "^[A-Za-z0-9_-][A-Za-z0-9_=.-]*(/[A-Za-z0-9_=.-]+)*$"
+        description: the results folder that run writes (its database is gpal's side)
   budget_samples:
     type: integer
     minimum: 1

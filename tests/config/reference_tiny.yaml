@@ -3,10 +3,12 @@
 # its own results folders.
 results_dir: results/reference_tiny
 reference:
-  surfaces: [parabola_uniform]
-  seeds: 1
   stall_seconds: 20
   plotting: false
   max_iterations: 3
-  gpal_configs: [workflow/config_followup.yaml, tests/config/reference_gpal_tiny.yaml]
-  gpal_results: results/reference_tiny/gpal
+  followup:
+    surfaces: [parabola_uniform]
+    seeds: 1
+    gpal_configs: [workflow/config_followup.yaml, tests/config/reference_gpal_tiny.yaml]
+    gpal_results: results/reference_tiny/gpal
+  paper: null

@@ -1,22 +1,32 @@
-"""The authors' follow-up scripts as a reference implementation (docs/reference.md).
+"""The authors' scripts as a reference implementation (docs/reference.md).
 
-Target `reference` (not part of `all`): each script runs once per (surface, seed),
-unchanged and seeded, through `gpal reference-trial`, which keeps what the run left as a
-run record; `gpal reference-read` turns a record into one gpal trace per policy the
-script runs (cheap, so a reader change reruns no script); then a database of those
-traces, and the comparison with gpal's run of the same design.
+Target `reference` (not part of `all`): each script runs once per (surface, seed) of
+its study, seeded, unchanged (the seed paper's with its BNN half cut by a patch),
+through `gpal reference-trial`, which keeps what the run left as a run record;
+`gpal reference-read` turns a record into one gpal trace per policy the script runs
+(cheap, so a reader change reruns no script); then per study a database of those traces
+and the comparison with gpal's run of the same design.
 """
 
 from gpal.reference import plan
-from gpal.reference.scripts import SCRIPTS, SURFACE_ARGUMENT
+from gpal.reference.scripts import PATCHES, SCRIPTS, surface_names
 
 REFERENCE = config["reference"]
+REFERENCE_STUDIES = plan.studies(REFERENCE)
 REFERENCE_TRACE = in_results(
     "reference/traces/surface={surface}/strategy={strategy}/horizon={horizon}/seed={seed}.parquet"
 )
 REFERENCE_RECORD = in_results("reference/runs/script={script}/surface={surface}/seed={seed}.npz")
-REFERENCE_DATABASE = in_results("reference/gpal.duckdb")
-GPAL_SIDE = os.path.join(REFERENCE["gpal_results"], "gpal.duckdb")
+REFERENCE_RUNS = plan.planned_runs(REFERENCE)
+#: Per study, the database of the scripts' traces and gpal's side of the comparison.
+REFERENCE_DATABASE = {
+    "followup": in_results("reference/gpal.duckdb"),
+    "paper": in_results("reference/paper.duckdb"),
+}
+GPAL_SIDE = {
+    study: os.path.join(settings["gpal_results"], "gpal.duckdb")
+    for study, settings in REFERENCE_STUDIES.items()
+}
 STANDIN_DEM = "data/reference/Shoemaker_5mDEM_standin.tif"
 LUNAR_TWIN = CATALOG["lunar_6km_uniform"]
 
@@ -52,6 +62,7 @@ rule reference_run:
             if plan.is_lunar(w.surface)
             else []
         ),
+        patch=lambda w: [str(PATCHES / SCRIPTS[w.script].patch)] if SCRIPTS[w.script].patch else [],
     output:
         record=REFERENCE_RECORD,
     conda:
@@ -65,7 +76,7 @@ rule reference_run:
         runtime=60,
     wildcard_constraints:
         script="|".join(SCRIPTS),
-        surface="|".join(SURFACE_ARGUMENT),
+        surface="|".join(surface_names()),
         seed=r"\d+",
     params:
         flags=lambda w, input: plan.run_flags(
@@ -88,7 +99,7 @@ for _name, _spec in SCRIPTS.items():
             record=REFERENCE_RECORD.replace("{script}", _name),
             surface=SURFACE_FILE,
         output:
-            **{p.suffix: plan.policy_pattern(REFERENCE_TRACE, p) for p in _spec.policies},
+            **{plan.output_key(p): plan.policy_pattern(REFERENCE_TRACE, p) for p in _spec.policies},
         conda:
             ENV
         log:
@@ -99,7 +110,7 @@ for _name, _spec in SCRIPTS.items():
             mem_mb=1000,
             runtime=5,
         wildcard_constraints:
-            surface="|".join(SURFACE_ARGUMENT),
+            surface="|".join(_spec.surfaces),
             seed=r"\d+",
         params:
             traces=lambda w, output, script=_name: plan.trace_flags(script, output),
@@ -108,77 +119,85 @@ for _name, _spec in SCRIPTS.items():
             " {params.traces} 2> {log}"
 
 
-rule reference_database:
-    input:
-        traces=plan.planned_traces(REFERENCE_TRACE, REFERENCE),
-        surfaces=expand(SURFACE_FILE, surface=REFERENCE["surfaces"]),
-    output:
-        database=REFERENCE_DATABASE,
-    conda:
-        ENV
-    log:
-        in_results("logs/reference_database.log"),
-    threads: 1
-    resources:
-        mem_mb=3000,
-        runtime=30,
-    shell:
-        "gpal build-db --traces {input.traces} --surfaces {input.surfaces}"
-        " --out {output.database} 2> {log}"
+for _study, _settings in REFERENCE_STUDIES.items():
 
-
-if GPAL_SIDE != DATABASE:  # under the follow-up's own config, rule build_database makes it
-
-    rule reference_gpal_side:
-        """gpal's run of the same design, when it is missing: its own Snakemake run with its
-        config files (results in gpal_results), given every core this run has."""
+    rule:
+        name:
+            f"reference_database_{_study}"
+        input:
+            traces=plan.planned_traces(REFERENCE_TRACE, REFERENCE, _study),
+            surfaces=expand(SURFACE_FILE, surface=_settings["surfaces"]),
         output:
-            database=GPAL_SIDE,
+            database=REFERENCE_DATABASE[_study],
         conda:
             ENV
         log:
-            in_results("logs/reference_gpal_side.log"),
-        threads: lambda wildcards: workflow.cores  # every core (read only when it runs)
+            in_results(f"logs/reference_database_{_study}.log"),
+        threads: 1
         resources:
-            mem_mb=6000,
-            runtime=600,
-        params:
-            configs=" ".join(REFERENCE["gpal_configs"]),
-            results=lambda w, output: os.path.dirname(output.database),
+            mem_mb=3000,
+            runtime=30,
         shell:
-            "snakemake --nolock --cores {threads} --configfile {params.configs}"
-            " --config results_dir={params.results} -- {output.database} > {log} 2>&1"
+            "gpal build-db --traces {input.traces} --surfaces {input.surfaces}"
+            " --out {output.database} 2> {log}"
+
+    if GPAL_SIDE[_study] != DATABASE:  # under the study's own config, build_database makes it
+
+        rule:
+            """gpal's run of the same design, when it is missing: its own Snakemake run with
+            its config files (results in gpal_results), given every core this run has."""
+            name:
+                f"reference_gpal_side_{_study}"
+            output:
+                database=GPAL_SIDE[_study],
+            conda:
+                ENV
+            log:
+                in_results(f"logs/reference_gpal_side_{_study}.log"),
+            threads: lambda wildcards: workflow.cores  # every core (read only when it runs)
+            resources:
+                mem_mb=6000,
+                runtime=600,
+            params:
+                configs=" ".join(_settings["gpal_configs"]),
+                results=lambda w, output: os.path.dirname(output.database),
+            shell:
+                "snakemake --nolock --cores {threads} --configfile {params.configs}"
+                " --config results_dir={params.results} -- {output.database} > {log} 2>&1"
 
 
-rule reference_followup:
-    input:
-        gpal=GPAL_SIDE,
-        authors=REFERENCE_DATABASE,
-    output:
-        report=in_results("reference/followup.md"),
-        html=report(
-            in_results("reference/followup.html"),
-            category="Reference implementation",
-            caption="../report/followup.rst",
-        ),
-        table=in_results("reference/followup.csv"),
-        headline=in_results("reference/followup_headline.txt"),
-    conda:
-        ENV
-    log:
-        in_results("logs/reference_followup.log"),
-    threads: 1
-    resources:
-        mem_mb=1500,
-        runtime=10,
-    shell:
-        "gpal followup --database {input.gpal} --reference-database {input.authors}"
-        " --out {output.report} --csv {output.table} --headline {output.headline}"
-        " --html {output.html} 2> {log}"
+if "followup" in REFERENCE_STUDIES:
+
+    rule reference_followup:
+        input:
+            gpal=GPAL_SIDE["followup"],
+            authors=REFERENCE_DATABASE["followup"],
+        output:
+            report=in_results("reference/followup.md"),
+            html=report(
+                in_results("reference/followup.html"),
+                category="Reference implementation",
+                caption="../report/followup.rst",
+            ),
+            table=in_results("reference/followup.csv"),
+            headline=in_results("reference/followup_headline.txt"),
+        conda:
+            ENV
+        log:
+            in_results("logs/reference_followup.log"),
+        threads: 1
+        resources:
+            mem_mb=1500,
+            runtime=10,
+        shell:
+            "gpal followup --database {input.gpal} --reference-database {input.authors}"
+            " --out {output.report} --csv {output.table} --headline {output.headline}"
+            " --html {output.html} 2> {log}"
 
 
 rule reference:
+    """Per study run, its database and its report."""
     default_target: False
     input:
-        rules.reference_database.output,
-        rules.reference_followup.output,
+        [REFERENCE_DATABASE[study] for study in REFERENCE_STUDIES],
+        rules.reference_followup.output if "followup" in REFERENCE_STUDIES else [],

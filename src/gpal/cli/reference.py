@@ -11,6 +11,7 @@ import tempfile
 from pathlib import Path
 
 from gpal.cli.common import Subcommands, check_writable, fail
+from gpal.reference.scripts import SCRIPTS
 
 
 def _policy_outputs(pairs: list[str], suffixes: list[str]) -> dict[str, Path]:
@@ -28,22 +29,22 @@ def _policy_outputs(pairs: list[str], suffixes: list[str]) -> dict[str, Path]:
 
 def cmd_reference_trial(args: argparse.Namespace) -> None:
     from gpal.raw import sha256_of
-    from gpal.reference.harness import run_script, save_run
-    from gpal.reference.scripts import LUNAR_INPUTS, SURFACE_ARGUMENT, script
+    from gpal.reference.harness import apply_patch, run_script, save_run
+    from gpal.reference.scripts import LUNAR_INPUTS, PATCHES, script
     from gpal.seeding import stream
     from gpal.storage import read_surface
 
     spec = script(args.script)
     check_writable(Path(args.record))
     surface = read_surface(Path(args.surface_file))
-    if surface.name not in SURFACE_ARGUMENT:
+    if surface.name not in spec.surfaces:
         fail(
-            f"surface {surface.name!r} has no twin in the authors' scripts: use one of "
-            f"{sorted(SURFACE_ARGUMENT)}"
+            f"surface {surface.name!r} has no twin in {spec.file}: use one of "
+            f"{sorted(spec.surfaces)}"
         )
-    argument = SURFACE_ARGUMENT[surface.name]
+    argv = spec.argv(surface.name, args.seed)
     inputs = dict(pair.partition("=")[::2] for pair in args.input)
-    if argument == "Lunar":
+    if spec.is_lunar(surface.name):
         missing = sorted(set(LUNAR_INPUTS.values()) - set(inputs))
         if missing:
             fail(f"a lunar run needs --input {' '.join(f'{m}=PATH' for m in missing)}")
@@ -57,7 +58,8 @@ def cmd_reference_trial(args: argparse.Namespace) -> None:
             f"{args.script} {surface.name} seed {args.seed}: {message}", file=sys.stderr, flush=True
         )
 
-    say(f"running {spec.file} {argument} (plotting {'on' if args.plotting else 'off'})")
+    patched = f", patched: {spec.patch}" if spec.patch else ""
+    say(f"running {' '.join(argv)} (plotting {'on' if args.plotting else 'off'}{patched})")
     scratch = Path(tempfile.mkdtemp(prefix="gpal-reference-", dir=args.scratch))
     try:
         workdir = scratch / "run"
@@ -66,9 +68,12 @@ def cmd_reference_trial(args: argparse.Namespace) -> None:
         for name, role in LUNAR_INPUTS.items():
             if role in inputs:
                 (workdir / name).symlink_to(Path(inputs[role]).resolve())
+        to_run = script_file
+        if spec.patch:
+            to_run = apply_patch(script_file, PATCHES / spec.patch, scratch)
         run = run_script(
-            script_file,
-            [spec.file, argument, f"seed{args.seed}"],
+            to_run,
+            argv,
             workdir,
             [p.suffix for p in spec.policies],
             seed=seed_int,
@@ -87,7 +92,9 @@ def cmd_reference_trial(args: argparse.Namespace) -> None:
         "file": spec.file,
         "repository": spec.repository,
         "sha256": sha256_of(script_file),
-        "argv": [spec.file, argument],
+        "argv": argv,
+        "patch": spec.patch,
+        "patch_sha256": sha256_of(PATCHES / spec.patch) if spec.patch else None,
         "surface": surface.name,
         "seed": args.seed,
         "base_seed": args.base_seed,
@@ -138,7 +145,7 @@ def add_reference_trial(sub: Subcommands) -> None:
         "reference-trial",
         help="run one of the authors' scripts (unchanged) and read it into gpal traces",
     )
-    ref.add_argument("--script", required=True, help="conventional, constrained or normalized")
+    ref.add_argument("--script", required=True, choices=sorted(SCRIPTS), help="which script runs")
     ref.add_argument("--script-file", required=True, help="the verified script (obtain-raw)")
     ref.add_argument("--surface-file", required=True, help="gpal's surface of the same grid")
     ref.add_argument("--seed", type=int, required=True, help="trial seed")

@@ -17,7 +17,10 @@ namespace (which is how Python runs a module), so that the harness can:
   the script's grid (posterior mean and latent variance, in the script's float32).
 
 A policy's statements are recognised by the script's own variable names (the ``for
-i_train_<suffix>`` loop and the assignment to ``model_<suffix>``, :mod:`.scripts`).
+i_train_<suffix>`` loop and the assignment to ``model_<suffix>``, :mod:`.scripts`). A
+script that cannot run as it is (the seed paper's, whose BNN half needs deepxde and
+hours) runs with a patch kept in the package, applied to the verified file by
+:func:`apply_patch`.
 """
 
 from __future__ import annotations
@@ -27,7 +30,6 @@ import builtins
 import contextlib
 import os
 import random
-import re
 import signal
 import sys
 import threading
@@ -37,6 +39,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+
+from gpal.reference.scripts import variable
 
 STUBS = Path(__file__).parent / "stubs"
 #: Modules the stand-ins replace for the duration of a run.
@@ -92,21 +96,44 @@ class ScriptRun:
 
 def statement_policy(node: ast.stmt, suffixes: Sequence[str]) -> str | None:
     """The policy suffix a top-level statement belongs to: a ``for i_train_<s> in ...``
-    loop, or an assignment to ``model_<s>``; None for any other statement."""
-    names: list[str] = []
+    loop, or an assignment to ``model_<s>`` (``i_train`` and ``model`` for the suffix
+    ``""``); None for any other statement."""
     if isinstance(node, ast.For) and isinstance(node.target, ast.Name):
-        names = [node.target.id]
-        pattern = r"i_train_(\w)"
+        names, base = {node.target.id}, "i_train"
     elif isinstance(node, ast.Assign):
-        names = [n.id for t in node.targets for n in ast.walk(t) if isinstance(n, ast.Name)]
-        pattern = r"model_(\w)"
+        names = {n.id for t in node.targets for n in ast.walk(t) if isinstance(n, ast.Name)}
+        base = "model"
     else:
         return None
-    for name in names:
-        match = re.fullmatch(pattern, name)
-        if match and match.group(1) in suffixes:
-            return match.group(1)
-    return None
+    return next((s for s in suffixes if variable(base, s) in names), None)
+
+
+def apply_patch(script_file: Path, patch_file: Path, out_dir: Path) -> Path:
+    """The verified script with ``patch_file`` (a unified diff) applied, written to
+    ``out_dir`` under the script's own name; GNU patch does the work and must apply
+    every hunk exactly (no fuzz), or the run stops with one line."""
+    import shutil
+    import subprocess
+
+    if shutil.which("patch") is None:
+        raise ReferenceRunError(
+            f"{script_file.name} runs patched ({patch_file.name}) and GNU patch is not "
+            "installed: install it (apt-get install patch)"
+        )
+    out = Path(out_dir) / Path(script_file).name
+    with Path(patch_file).open("rb") as diff:
+        done = subprocess.run(
+            ["patch", "--batch", "--fuzz=0", "--quiet", f"--output={out}", str(script_file)],
+            stdin=diff,
+            capture_output=True,
+        )
+    if done.returncode != 0:
+        reason = (done.stdout + done.stderr).decode(errors="replace").strip().splitlines()
+        raise ReferenceRunError(
+            f"{patch_file.name} does not apply to {script_file} "
+            f"({reason[0] if reason else 'patch failed'}): use the pinned script"
+        )
+    return out
 
 
 class _Null:
@@ -347,6 +374,8 @@ def run_script(
                     if policy is not None:
                         ends.setdefault(policy, f"error: {type(err).__name__}: {err}")
                         say(f"policy {policy}: {ends[policy]}")
+                    else:  # the script's summary after its policies: logged, not read
+                        say(f"line {node.lineno}: {type(err).__name__}: {err}")
                 finally:
                     watchdog.disarm()
                 if max_iterations is not None and "sample_iter" in namespace:
@@ -365,9 +394,9 @@ def run_script(
     policies = {
         s: PolicyRun(
             suffix=s,
-            order=[int(c) for c in namespace.get(f"i_train_GP_{s}", [])],
-            targets=np.asarray(namespace.get(f"y_train_full_{s}", []), dtype=np.float64),
-            script_rmse=[float(v) for v in namespace.get(f"y_RMS_GP_{s}", [])],
+            order=[int(c) for c in namespace.get(variable("i_train_GP", s), [])],
+            targets=np.asarray(namespace.get(variable("y_train_full", s), []), dtype=np.float64),
+            script_rmse=[float(v) for v in namespace.get(variable("y_RMS_GP", s), [])],
             end=ends.get(s, "error: the policy never ran"),
             cpu_seconds=cpu[s],
             wall_seconds=wall[s],

@@ -1,15 +1,53 @@
 """The reference run's plan, as pure functions of the config's ``reference`` section: which
 traces it makes, what each script run reads, and its command-line flags. The Snakemake
-rules (workflow/rules/reference.smk) hold paths and call these."""
+rules (workflow/rules/reference.smk) hold paths and call these.
+
+The section names, per study of :data:`~.scripts.STUDIES` it runs, the gpal surfaces and
+seeds its scripts run on and gpal's run of the same design (``gpal_configs``, results in
+``gpal_results``); a study left out or set to null is not run.
+"""
 
 from __future__ import annotations
 
 from collections.abc import Mapping
 
-from gpal.reference.scripts import LUNAR_INPUTS, SCRIPTS, SURFACE_ARGUMENT, Policy
+from gpal.reference.scripts import LUNAR_INPUTS, SCRIPTS, STUDIES, Policy, is_lunar
+
+__all__ = [
+    "ICE_RASTER",
+    "is_lunar",
+    "output_key",
+    "planned_runs",
+    "planned_traces",
+    "policy_pattern",
+    "studies",
+]
 
 #: The rasters a lunar run opens, besides the LAMP raster of the lunar twin's catalog entry.
 ICE_RASTER = "Shoemaker_280mIceExposures.tif"
+
+
+def studies(reference: Mapping[str, object]) -> dict[str, Mapping[str, object]]:
+    """The studies the section runs, in :data:`STUDIES` order, each with its settings."""
+    return {s: reference[s] for s in STUDIES if reference.get(s) is not None}  # type: ignore[misc]
+
+
+def planned_runs(reference: Mapping[str, object]) -> list[tuple[str, str, int]]:
+    """Every script run, as (script, surface, seed): each script of each study run, on
+    each of that study's surfaces and seeds."""
+    runs = []
+    for study, settings in studies(reference).items():
+        for name, spec in SCRIPTS.items():
+            if spec.study != study:
+                continue
+            for surface in settings["surfaces"]:  # type: ignore[attr-defined]
+                if surface not in spec.surfaces:
+                    raise ValueError(
+                        f"config: reference.{study}.surfaces holds {surface!r}, which "
+                        f"{spec.file} has no twin of: use some of {sorted(spec.surfaces)}"
+                    )
+                runs += [(name, surface, seed) for seed in range(int(settings["seeds"]))]  # type: ignore[call-overload]
+    return runs
 
 
 def policy_pattern(trace_pattern: str, policy: Policy) -> str:
@@ -18,19 +56,16 @@ def policy_pattern(trace_pattern: str, policy: Policy) -> str:
     return trace_pattern.replace("{strategy}", policy.strategy).replace("{horizon}", policy.horizon)
 
 
-def planned_traces(trace_pattern: str, reference: Mapping[str, object]) -> list[str]:
-    """Every trace of the reference run: each policy of each script, surface and seed."""
-    return [
+def planned_traces(trace_pattern: str, reference: Mapping[str, object], study: str) -> list[str]:
+    """Every trace of one study's reference run: each policy of each run (one trace per
+    (surface, strategy, horizon, seed), whichever script makes it)."""
+    traces = {
         policy_pattern(trace_pattern, policy).format(surface=surface, seed=seed)
-        for spec in SCRIPTS.values()
-        for policy in spec.policies
-        for surface in reference["surfaces"]  # type: ignore[attr-defined]
-        for seed in range(int(reference["seeds"]))  # type: ignore[call-overload]
-    ]
-
-
-def is_lunar(surface: str) -> bool:
-    return SURFACE_ARGUMENT[surface] == "Lunar"
+        for name, surface, seed in planned_runs(reference)
+        if SCRIPTS[name].study == study
+        for policy in SCRIPTS[name].policies
+    }
+    return sorted(traces)
 
 
 def run_flags(reference: Mapping[str, object], base_seed: int, inputs: Mapping[str, str]) -> str:
@@ -46,9 +81,16 @@ def run_flags(reference: Mapping[str, object], base_seed: int, inputs: Mapping[s
     return " ".join(flags)
 
 
+def output_key(policy: Policy) -> str:
+    """The name of a policy's trace among its read rule's outputs."""
+    return f"trace_{policy.suffix}" if policy.suffix else "trace"
+
+
 def trace_flags(script: str, outputs: Mapping[str, str]) -> str:
     """`gpal reference-read` flags: where each policy's trace goes."""
-    return " ".join(f"--trace {p.suffix}={outputs[p.suffix]}" for p in SCRIPTS[script].policies)
+    return " ".join(
+        f"--trace {p.suffix}={outputs[output_key(p)]}" for p in SCRIPTS[script].policies
+    )
 
 
 def priority(seed: int | str) -> int:
