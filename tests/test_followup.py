@@ -85,6 +85,22 @@ def test_the_authors_scripts_decide_whose_miss_it_is() -> None:
     assert "on gpal's trials: design" in theirs.evidence  # D15 explains gpal's miss
 
 
+def test_a_finding_whose_rivals_the_scripts_did_not_run_is_not_checked_on_theirs() -> None:
+    """Best d_c among every policy, on scripts' trials lacking the 1 dx policy that wins
+    on gpal's: their cell says so instead of a verdict over fewer rivals; a finding
+    that needs only what they ran is still checked on theirs."""
+    from gpal.checks import NEEDS_OTHERS
+
+    ours = _results({ONE: {"d_c": 0.5}})
+    theirs = _results({ONE: {"d_c": 0.5}})
+    theirs = Results(theirs.trials[theirs.trials.horizon != "1"], label)
+    table = evaluate(ours, theirs).set_index("finding")
+    assert table.loc["best d_c: 2 dx", "authors"] == "not run"
+    assert table.loc["best d_c: 2 dx", "cause"] not in ("reference", "gpal differs")
+    assert NEEDS_OTHERS.reason.startswith("the claim compares configurations")
+    assert (table.authors != "not run").any()
+
+
 def test_a_finding_lost_by_less_than_the_spread_has_cause_spread() -> None:
     claim = next(c for c in FINDINGS if c.text == "worst d_c: conventional")
     results = _results({CONVENTIONAL: {"d_c": 3.0}, NORMALIZED: {"d_c": 3.05}}, spread=0.1)

@@ -280,8 +280,9 @@ def test_the_standin_dem_holds_the_elevation_where_the_scripts_read_it() -> None
 
 @pytest.mark.pipeline
 def test_the_reference_target_runs_the_real_scripts_offline(tmp_path: Path) -> None:
-    """`snakemake reference` on one surface and seed, three samples per policy, from the
-    shared mirror: every policy of every script becomes an authors' trace in the database."""
+    """`snakemake reference` on one surface and seed per study, three samples per policy,
+    from the shared mirror: every policy of every script becomes an authors' trace in its
+    study's database, and both reports gain the authors' column."""
     from workflow_runs import REPO, copy_workflow, run_gpal, snakemake
 
     workdir = copy_workflow(tmp_path / "reference")
@@ -302,6 +303,19 @@ def test_the_reference_target_runs_the_real_scripts_offline(tmp_path: Path) -> N
     report = (workdir / "results/reference_tiny/reference/followup.md").read_text()
     assert "gpal and the authors' scripts: parabola_uniform" in report
     assert "Speed: CPU seconds per sample" in report
+    out = run_gpal(
+        "query", "--database", "results/reference_tiny/reference/paper.duckdb", "--format",
+        "csv", "SELECT strategy, horizon, implementation FROM trials ORDER BY 2", cwd=workdir,
+    )  # fmt: skip
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.replace('"', "").split()[1:] == [
+        "gpal,1,authors", "gpal,3,authors", "gpal,global,authors"
+    ]  # fmt: skip
+    claims = pd.read_csv(workdir / "results/reference_tiny/reference/reproduction.csv")
+    assert (claims.authors != "not run").any() and (claims.authors == "not run").any()
+    paper = (workdir / "results/reference_tiny/reference/reproduction.md").read_text()
+    assert "gpal and the authors' scripts: parabola" in paper
+    assert "The authors' own scripts, run here (3 trials)" in paper
 
 
 #: A real run of the conventional script (parabola, seed 0, its loop cut to 4 iterations)

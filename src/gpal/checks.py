@@ -100,6 +100,14 @@ class Results:
             trials[ours] = self.trials[other]
         return Results(trials, self.label)
 
+    def restricted_to(self, other: Results) -> Results:
+        """The trials of the (surface, strategy, horizon) configurations ``other`` has."""
+        keys = ["surface", "strategy", "horizon"]
+        present = other.trials[keys].astype(str).drop_duplicates()
+        mine = self.trials[keys].astype(str)
+        kept = mine.merge(present, on=keys, how="left", indicator=True)["_merge"] == "both"
+        return Results(self.trials[kept.to_numpy()].reset_index(drop=True), self.label)
+
     def with_twin(self, surface: str, twin: str) -> Results:
         """The trials of ``twin`` standing in for those of ``surface`` (twin's own stay)."""
         t = self.trials
@@ -394,6 +402,51 @@ def explain(
         for design in (*claim.designs, *designs)
     ]
     return find_cause(redefined, alternatives, claim.check.statistic(results), checked)
+
+
+#: The authors' cell of a claim whose outcome on gpal's trials changes without the
+#: configurations the scripts were not run on: their trials cannot check it.
+NEEDS_OTHERS = Outcome(
+    "not run", NOT_RUN, "the claim compares configurations the scripts were not run on"
+)
+
+
+def authors_outcome(
+    claim: Claim, authors: Results, gpal: Results, definitions: Definitions
+) -> Outcome:
+    """The claim's check on the authors' trials, under our definitions and, where that
+    misses, under each of the scripts' own (``definitions``): a miss of the scripts is
+    only called one when no definition reproduces the claim on their trials. A claim
+    whose outcome on gpal's trials depends on configurations the scripts did not run
+    (a comparison with the science-blind paths, a conclusion over surfaces they have no
+    twin of) is not checked on theirs (:data:`NEEDS_OTHERS`)."""
+    if claim.check(gpal.restricted_to(authors)) != claim.check(gpal):
+        return NEEDS_OTHERS
+    first = claim.check(authors)
+    if first.verdict in (REPRODUCED, NOT_RUN):
+        return first
+    for definition, columns in definitions:
+        again = claim.check(authors.redefined(columns))
+        if again.verdict == REPRODUCED:
+            return Outcome(again.ours, again.verdict, f"under {definition}: {again.reason}")
+    tried = ", ".join(definition for definition, _ in definitions)
+    return Outcome(first.ours, first.verdict, f"{first.reason}; missed under {tried} too")
+
+
+def reference_line(missed: pd.DataFrame, authors_trials: int) -> str:
+    """The headline's line on whose misses they are: of the claims not reproduced
+    (``missed``, with their causes), how many the authors' scripts, run here on
+    ``authors_trials`` trials, miss too, how many gpal alone, and how many their runs
+    could not check."""
+    shared = int((missed.cause == REFERENCE).sum())
+    differs = int((missed.cause == GPAL_DIFFERS).sum())
+    unchecked = len(missed) - shared - differs
+    return (
+        f"The authors' own scripts, run here ({authors_trials} trials), miss {shared} of the "
+        f"{len(missed)} as gpal does; gpal alone misses {differs} (traced in "
+        f"docs/reference.md); {unchecked} compare configurations or surfaces the scripts "
+        "were not run on."
+    )
 
 
 def authors_cell(authors: Outcome | None) -> str:

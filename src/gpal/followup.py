@@ -18,16 +18,16 @@ from pathlib import Path
 import duckdb
 import pandas as pd
 
-from gpal.causes import CAUSES, GPAL_DIFFERS, REFERENCE, REFERENCE_CAUSES
+from gpal.causes import CAUSES, REFERENCE_CAUSES
 from gpal.checks import (
     NOT,
     NOT_RUN,
     PARTLY,
     REPRODUCED,
-    Claim,
-    Outcome,
     Results,
+    authors_outcome,
     explain,
+    reference_line,
     verdict_row,
 )
 from gpal.database_read import connect_read_only
@@ -35,6 +35,7 @@ from gpal.files import write_csv, write_text
 from gpal.followup_claims import FINDINGS, METRICS, POLICIES, SQUARED_STEP, label
 from gpal.horizons import horizon_key
 from gpal.pages import Part, markdown, render_html
+from gpal.reference.compare import side_by_side
 
 
 def followup_results(con: duckdb.DuckDBPyConnection) -> Results:
@@ -49,28 +50,15 @@ FINDING_COLUMNS = ["finding", "paper", "ours", "verdict", "reason", "cause", "ev
 REFERENCE_FINDING_COLUMNS = [*FINDING_COLUMNS[:3], "authors", *FINDING_COLUMNS[3:]]
 
 
-def authors_outcome(claim: Claim, authors: Results) -> Outcome:
-    """The finding's check on the authors' trials, under our definitions and, where that
-    misses, under each of the scripts' own (:data:`SQUARED_STEP`): a miss of the scripts
-    is only called one when no definition reproduces the finding on their trials."""
-    first = claim.check(authors)
-    if first.verdict in (REPRODUCED, NOT_RUN):
-        return first
-    for definition, columns in SQUARED_STEP:
-        again = claim.check(authors.redefined(columns))
-        if again.verdict == REPRODUCED:
-            return Outcome(again.ours, again.verdict, f"under {definition}: {again.reason}")
-    tried = ", ".join(definition for definition, _ in SQUARED_STEP)
-    return Outcome(first.ours, first.verdict, f"{first.reason}; missed under {tried} too")
-
-
 def evaluate(results: Results, authors: Results | None = None) -> pd.DataFrame:
     """One row per finding: ours, the authors' scripts' (the same check on ``authors``,
     the reference run's trials; "not run" without one), verdict, and for a miss its
     cause and evidence."""
     rows = []
     for claim in FINDINGS:
-        theirs = authors_outcome(claim, authors) if authors is not None else None
+        theirs = (
+            authors_outcome(claim, authors, results, SQUARED_STEP) if authors is not None else None
+        )
         why = partial(explain, claim, results, SQUARED_STEP)
         verdict = verdict_row(claim.check(results), why, theirs)
         rows.append({"finding": claim.text, "paper": claim.paper, **verdict})
@@ -126,11 +114,7 @@ def headline(
         + ".",
     ]
     if authors_trials:
-        lines.append(
-            f"The authors' own scripts, run here ({authors_trials} trials), miss "
-            f"{causes.get(REFERENCE, 0)} of the {len(missed)} as gpal does; gpal alone "
-            f"misses {causes.get(GPAL_DIFFERS, 0)} (traced in docs/reference.md)."
-        )
+        lines.append(reference_line(missed, authors_trials))
     return lines
 
 
@@ -148,41 +132,6 @@ INTRO = (
 
 #: The metrics the side-by-side tables compare (the follow-up's, Euclidean and squared).
 COMPARED = ("e_c", "e_n", "i_c", "d_c", "d_c_sq")
-
-
-def _spread(values: pd.Series) -> str:
-    """'median [q1, q3] (n)' of one configuration's trial values."""
-    v = values.dropna()
-    if v.empty:
-        return "none"
-    q1, q3 = v.quantile(0.25), v.quantile(0.75)
-    return f"{v.median():.3g} [{q1:.3g}, {q3:.3g}] (n={v.size})"
-
-
-def side_by_side(gpal: Results, authors: Results) -> dict[str, pd.DataFrame]:
-    """Per surface both ran, one row per policy and metric: median, IQR and n of the
-    per-trial values for gpal and for the authors' scripts (the same view's columns)."""
-    order = {c: k for k, c in enumerate(POLICIES)}
-    tables = {}
-    for surface in sorted(set(gpal.trials.surface) & set(authors.trials.surface)):
-        configs = {
-            (str(r.strategy), str(r.horizon))
-            for r in pd.concat([gpal.trials, authors.trials]).itertuples()
-            if r.surface == surface
-        }
-        ranked = sorted(configs, key=lambda c: (order.get(c, len(order)), c[0], horizon_key(c[1])))
-        rows = [
-            {
-                "policy": label(config),
-                "metric": metric,
-                "gpal": _spread(gpal.rows(surface, config)[metric]),
-                "authors' scripts": _spread(authors.rows(surface, config)[metric]),
-            }
-            for config in ranked
-            for metric in COMPARED
-        ]
-        tables[surface] = pd.DataFrame(rows)
-    return tables
 
 
 def write_followup(
@@ -211,7 +160,7 @@ def write_followup(
             ours = cpu_per_sample(con)
         with connect_read_only(reference) as con:
             authors = followup_results(con)
-            speed = speed_table(ours, cpu_per_sample(con))
+            speed = speed_table(ours, cpu_per_sample(con), label, POLICIES)
     findings = evaluate(results, authors)
     lines = headline(findings, n_trials, list(tables), len(authors.trials) if authors else 0)
     source = f"`{database}`" + (
@@ -224,7 +173,9 @@ def write_followup(
         Part("h2", "Stated findings"),
         Part("table", findings),
     ]
-    compared = side_by_side(results, authors) if authors is not None else {}
+    compared = (
+        side_by_side(results, authors, COMPARED, label, POLICIES) if authors is not None else {}
+    )
     for surface, table in tables.items():
         parts += [Part("h2", f"Means per policy: {surface}"), Part("table", table)]
         if figures and surface in figures:

@@ -15,13 +15,13 @@ from pathlib import Path
 
 import pandas as pd
 
-from gpal.causes import CAUSES
-from gpal.checks import NOT, NOT_RUN, PARTLY, REPRODUCED, Config
+from gpal.causes import CAUSES, REFERENCE_CAUSES
+from gpal.checks import NOT, NOT_RUN, PARTLY, REPRODUCED, Config, reference_line
 from gpal.database_read import connect_read_only
 from gpal.files import write_csv, write_text
 from gpal.pages import Part, markdown, render_html
-from gpal.paper_claims import SURFACE_TITLES
-from gpal.reproduction import evaluate, run_facts, truth_free
+from gpal.paper_claims import DISTANCE, GPAL, RMSE, SAMPLES, SURFACE_TITLES
+from gpal.reproduction import evaluate, run_facts, seed_results, truth_free
 
 LABELS = {"1": "NN", "3": "local", "global": "global"}
 
@@ -33,11 +33,13 @@ def label(config: Config) -> str:
     return f"{strategy} {horizon} dx"
 
 
-def cause_line(claims: pd.DataFrame) -> str:
-    """The headline's count of the causes among the claims not reproduced."""
+def cause_line(claims: pd.DataFrame, reference: bool = False) -> str:
+    """The headline's count of the causes among the claims not reproduced (with a
+    reference run, the reference causes first)."""
     missed = claims[claims.verdict.isin((PARTLY, NOT))]
     counts = missed.cause.value_counts()
-    listed = ", ".join(f"{cause} {counts.get(cause, 0)}" for cause in CAUSES)
+    causes = (*REFERENCE_CAUSES, *CAUSES) if reference else CAUSES
+    listed = ", ".join(f"{cause} {counts.get(cause, 0)}" for cause in causes)
     return f"Causes of the {len(missed)} claims not reproduced (measured, see the table): {listed}."
 
 
@@ -47,9 +49,12 @@ def headline(
     n_trials: int,
     fit_modes: str,
     unchecked: Sequence[str] = (),
+    authors_trials: int = 0,
 ) -> list[str]:
     """Four lines that summarise the report (regenerated with it); ``unchecked`` names
-    the paper's surfaces this run has no trials of, whose claims are left out."""
+    the paper's surfaces this run has no trials of, whose claims are left out. With a
+    reference run (``authors_trials`` trials of the authors' scripts) a fifth says how
+    many misses the scripts share."""
     claims = claims[claims.verdict != NOT_RUN]
     left_out = (
         f"; claims on {', '.join(unchecked)} not checked: no trials in this run"
@@ -66,11 +71,14 @@ def headline(
     worst = per_surface.idxmin() if len(per_surface) else "none"
     agreement = float((loo.agreement * loo.trials).sum() / loo.trials.sum()) if len(loo) else 0
     lag = loo.median_lag_samples.dropna()
+    missed = claims[claims.verdict.isin((PARTLY, NOT))]
+    reference = [reference_line(missed, authors_trials)] if authors_trials else []
     return [
         f"Of {len(claims)} checkable claims, {counts.get(REPRODUCED, 0)} reproduced, "
         f"{counts.get(PARTLY, 0)} partly, {counts.get(NOT, 0)} not "
         f"({n_trials} trials, GP fit mode {fit_modes}, no parameter tuned){left_out}.",
-        cause_line(claims),
+        cause_line(claims, reference=bool(authors_trials)),
+        *reference,
         f"Best reproduced: {SURFACE_TITLES.get(best, best)} "
         f"({100 * per_surface.get(best, 0):.0f}% of its claims); weakest: "
         f"{SURFACE_TITLES.get(worst, worst)} ({100 * per_surface.get(worst, 0):.0f}%).",
@@ -104,6 +112,18 @@ CAUSE_TEXT = (
 )
 
 
+#: How the report says what the authors' scripts column is (docs/reference.md).
+REFERENCE_TEXT = (
+    "Column *authors* holds the same check computed by the same code on the trials of the "
+    "authors' own GP script (xfyna/AL-BNN-GP, its BNN half cut), run here on the same "
+    "surfaces and seeds (target `reference`), under our definitions and, where that "
+    "misses, under each of the scripts' own; *not run* where the claim compares "
+    "configurations or surfaces the script was not run on. Where it was run, it decides "
+    "first whose miss it is: *reference*, the scripts miss the claim too (the paper is not "
+    "supported by its own code); *gpal differs*, the scripts reproduce it and gpal does not."
+)
+
+
 def write_report(
     database: Path,
     out_md: Path,
@@ -111,27 +131,50 @@ def write_report(
     out_headline: Path,
     out_html: Path | None = None,
     out_facts: Path | None = None,
+    reference: Path | None = None,
+    figures: bool = True,
 ) -> None:
     """Write the Markdown report, its CSV twin and the four-line headline; with
     ``out_html`` the same report as a self-contained HTML page (for ``snakemake
     --report``), with ``out_facts`` the run's facts as JSON (for the report's landing
-    text)."""
+    text). With ``reference`` (the database of the seed paper's script run on the same
+    design, target ``reference``) every claim gets the *authors' scripts* column and the
+    reference causes, and each surface both ran a side-by-side table and the CPU time
+    per sample of both. ``figures`` shows each surface's learning curves, read from
+    ``figures/`` beside ``out_md``."""
 
     with connect_read_only(database) as con:
-        claims = evaluate(con, label)
-        loo = truth_free(con)
+        results = seed_results(con, label)
         trials = con.execute("SELECT surface, fit_mode FROM trials").df()
         facts = run_facts(con)
+    authors, compared, speed = None, {}, None
+    if reference is not None:
+        from gpal.reference.compare import side_by_side
+        from gpal.reference.speed import cpu_per_sample, speed_table
+
+        with connect_read_only(database) as con:
+            ours = cpu_per_sample(con)
+        with connect_read_only(reference) as con:
+            authors = seed_results(con, label)
+            speed = speed_table(ours, cpu_per_sample(con), label, GPAL)
+        compared = side_by_side(results, authors, (SAMPLES, DISTANCE, RMSE), label, GPAL)
+    with connect_read_only(database) as con:
+        claims = evaluate(con, label, authors)
+        loo = truth_free(con)
     n_trials = len(trials)
     modes = ", ".join(map(str, trials.fit_mode.drop_duplicates()))
     run_surfaces = set(trials.surface)
     unchecked = [s for s in SURFACE_TITLES if s != "all" and s not in run_surfaces]
-    lines = headline(claims, loo, n_trials, modes, unchecked)
+    authors_trials = len(authors.trials) if authors is not None else 0
+    lines = headline(claims, loo, n_trials, modes, unchecked, authors_trials)
+    source = f"`{database}`" + (
+        f" and, for the authors' scripts, `{reference}`" if reference else ""
+    )
     parts = [
         Part("h1", "Reproduction report"),
         Part(
             "p",
-            f"Generated by `snakemake reproduction` from `{database}`: {n_trials} trials, "
+            f"Generated from {source}: {n_trials} trials, "
             f"GP fit mode {modes}, commit {facts['commit']}, database built {facts['date']}."
             " Every number below is computed from the database; only the paper's quoted "
             "values (column *paper*, with the paper's wording in *claim*) are typed. Verdict "
@@ -141,13 +184,31 @@ def write_report(
         Part("p", CONVERGED_TEXT),
         Part("p", CAUSE_TEXT),
     ]
+    if reference is not None:
+        parts.append(Part("p", REFERENCE_TEXT))
     for surface, title in SURFACE_TITLES.items():
         section = claims[claims.surface == surface].drop(columns="surface")
         if section.empty:
             continue
         parts += [Part("h2", title), Part("table", section)]
-        if surface != "all":
+        if figures and surface != "all":
             parts.append(Part("img", f"figures/{surface}_learning_curves.png"))
+        if surface in compared:
+            parts += [
+                Part("h2", f"gpal and the authors' scripts: {surface}"),
+                Part("p", "Per policy and metric: median [interquartile range] (trials)."),
+                Part("table", compared[surface]),
+            ]
+    if speed is not None:
+        parts += [
+            Part("h2", "Speed: CPU seconds per sample"),
+            Part(
+                "p",
+                "The trial loop's CPU time over its samples, median over the trials of each "
+                "policy (trials in brackets), in the runs above (their machine and load).",
+            ),
+            Part("table", speed),
+        ]
     parts += [
         Part("h2", "Can model error converge without a true reference model?"),
         Part(

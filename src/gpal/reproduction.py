@@ -18,7 +18,15 @@ from functools import partial
 import duckdb
 import pandas as pd
 
-from gpal.checks import Config, Definitions, Design, Results, explain, verdict_row
+from gpal.checks import (
+    Config,
+    Definitions,
+    Design,
+    Results,
+    authors_outcome,
+    explain,
+    verdict_row,
+)
 from gpal.database_read import DatabaseError
 from gpal.paper_claims import CLAIMS, DISTANCE, RMSE, SAMPLES
 
@@ -101,12 +109,20 @@ def seed_results(con: duckdb.DuckDBPyConnection, label: Callable[[Config], str])
 
 
 CLAIM_COLUMNS = ["surface", "claim", "paper", "ours", "verdict", "reason", "cause", "evidence"]
+#: With a reference run, the authors' scripts' value follows ours.
+REFERENCE_CLAIM_COLUMNS = [*CLAIM_COLUMNS[:4], "authors", *CLAIM_COLUMNS[4:]]
 
 
-def evaluate(con: duckdb.DuckDBPyConnection, label: Callable[[Config], str]) -> pd.DataFrame:
+def evaluate(
+    con: duckdb.DuckDBPyConnection,
+    label: Callable[[Config], str],
+    authors: Results | None = None,
+) -> pd.DataFrame:
     """One row per claim whose surface is in the database: claim, paper, ours, verdict,
     and for a claim not reproduced its cause and the computed figure behind it (the
-    text names a configuration by ``label``)."""
+    text names a configuration by ``label``). With ``authors`` (the reference run's
+    trials, :func:`seed_results` of its database) each claim also gets the authors'
+    scripts' value and the reference causes decide first whose miss it is."""
     results = seed_results(con, label)
     definitions = script_definitions()
     facts = crop_facts(con)
@@ -117,9 +133,13 @@ def evaluate(con: duckdb.DuckDBPyConnection, label: Callable[[Config], str]) -> 
         designs = twin_designs(claim.surface, results)
         checked = facts.get(claim.surface, "")
         why = partial(explain, claim, results, definitions, designs, checked)
-        verdict = verdict_row(claim.check(results), why)
+        theirs = (
+            authors_outcome(claim, authors, results, definitions) if authors is not None else None
+        )
+        verdict = verdict_row(claim.check(results), why, theirs)
         rows.append({"surface": claim.surface, "claim": claim.text, "paper": claim.paper} | verdict)
-    return pd.DataFrame(rows, columns=CLAIM_COLUMNS)
+    columns = REFERENCE_CLAIM_COLUMNS if authors is not None else CLAIM_COLUMNS
+    return pd.DataFrame(rows, columns=columns)
 
 
 TRUTH_FREE_SQL = """

@@ -1,6 +1,6 @@
-# The reference target on one surface and seed with the scripts' loop cut to three
-# iterations, beside a two-trial gpal run of the follow-up design (tests/test_reference.py);
-# its own results folders.
+# The reference target on one surface and seed per study with the scripts' loop cut to
+# three iterations, beside short gpal runs of each design (tests/test_reference.py); its
+# own results folders.
 results_dir: results/reference_tiny
 reference:
   stall_seconds: 20
@@ -11,4 +11,8 @@ reference:
     seeds: 1
     gpal_configs: [workflow/config_followup.yaml, tests/config/reference_gpal_tiny.yaml]
     gpal_results: results/reference_tiny/gpal
-  paper: null
+  paper:
+    surfaces: [parabola]
+    seeds: 1
+    gpal_configs: [workflow/config.yaml, tests/config/reference_paper_gpal_tiny.yaml]
+    gpal_results: results/reference_tiny/paper_gpal

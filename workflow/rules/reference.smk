@@ -195,9 +195,39 @@ if "followup" in REFERENCE_STUDIES:
             " --html {output.html} 2> {log}"
 
 
+if "paper" in REFERENCE_STUDIES:
+
+    rule reference_reproduction:
+        input:
+            gpal=GPAL_SIDE["paper"],
+            authors=REFERENCE_DATABASE["paper"],
+        output:
+            report=in_results("reference/reproduction.md"),
+            html=report(
+                in_results("reference/reproduction.html"),
+                category="Reference implementation",
+                caption="../report/reference_reproduction.rst",
+            ),
+            table=in_results("reference/reproduction.csv"),
+            headline=in_results("reference/reproduction_headline.txt"),
+        conda:
+            ENV
+        log:
+            in_results("logs/reference_reproduction.log"),
+        threads: 1
+        resources:
+            mem_mb=1500,
+            runtime=10,
+        shell:
+            "gpal report --database {input.gpal} --reference-database {input.authors}"
+            " --no-figures --out {output.report} --csv {output.table}"
+            " --headline {output.headline} --html {output.html} 2> {log}"
+
+
 rule reference:
     """Per study run, its database and its report."""
     default_target: False
     input:
         [REFERENCE_DATABASE[study] for study in REFERENCE_STUDIES],
         rules.reference_followup.output if "followup" in REFERENCE_STUDIES else [],
+        rules.reference_reproduction.output if "paper" in REFERENCE_STUDIES else [],

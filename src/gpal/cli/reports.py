@@ -91,15 +91,17 @@ def cmd_report(args: argparse.Namespace) -> None:
             file=sys.stderr,
         )
         return
-    extra = {"out_html": args.html, "out_facts": args.facts}
+    extra = {"out_html": args.html, "out_facts": args.facts, "reference": args.reference_database}
     write_report(
         Path(args.database),
         Path(args.out),
         Path(args.csv),
         Path(args.headline),
         **{key: Path(value) for key, value in extra.items() if value},
+        figures=not args.no_figures,
     )
-    written = [args.out, args.csv, args.headline, *filter(None, extra.values())]
+    written = [args.out, args.csv, args.headline, args.html, args.facts]
+    written = [path for path in written if path]
     print(f"report: {', '.join(written)}", file=sys.stderr)
 
 
@@ -190,6 +192,13 @@ def add_report(sub: Subcommands) -> None:
     report.add_argument("--html", help="also write the report as a self-contained HTML page")
     report.add_argument(
         "--facts", help="also write the run's facts (fit mode, trials, commit, date) as JSON"
+    )
+    report.add_argument(
+        "--reference-database",
+        help="the authors' scripts' database (target reference): adds their column and causes",
+    )
+    report.add_argument(
+        "--no-figures", action="store_true", help="leave out the learning-curve figures"
     )
     report.add_argument(
         "--update-readme", metavar="README", help="only rewrite README's headline block"

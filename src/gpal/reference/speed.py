@@ -7,11 +7,13 @@ statements of the policy, their figures off unless the run kept them), from the 
 
 from __future__ import annotations
 
+from collections.abc import Callable, Sequence
+
 import duckdb
 import pandas as pd
 
-from gpal.followup_claims import POLICIES, label
-from gpal.horizons import horizon_key
+from gpal.checks import Config
+from gpal.reference.compare import ranked
 
 PER_TRIAL_SQL = """
 SELECT t.surface, t.strategy, t.horizon, t.seed,
@@ -29,18 +31,21 @@ def cpu_per_sample(con: duckdb.DuckDBPyConnection) -> pd.DataFrame:
     return frame
 
 
-def speed_table(gpal: pd.DataFrame, authors: pd.DataFrame) -> pd.DataFrame:
-    """Per surface and policy both ran, in the follow-up's order: median CPU seconds per
-    sample of each (trials in brackets) and the scripts' over gpal's."""
+def speed_table(
+    gpal: pd.DataFrame,
+    authors: pd.DataFrame,
+    label: Callable[[Config], str],
+    order: Sequence[Config] = (),
+) -> pd.DataFrame:
+    """Per surface and policy both ran, in the study's order (``order``): median CPU
+    seconds per sample of each (trials in brackets) and the scripts' over gpal's."""
     keys = ["surface", "strategy", "horizon"]
     ours = gpal.groupby(keys).cpu_per_sample.agg(["median", "size"])
     theirs = authors.groupby(keys).cpu_per_sample.agg(["median", "size"])
     both = ours.join(theirs, lsuffix="_gpal", rsuffix="_authors", how="inner").reset_index()
-    order = {c: k for k, c in enumerate(POLICIES)}
-    rank = [
-        (s, order.get((t, h), len(order)), t, horizon_key(h))
-        for s, t, h in zip(both.surface, both.strategy, both.horizon, strict=True)
-    ]
+    configs = list(zip(both.strategy, both.horizon, strict=True))
+    position = {c: k for k, c in enumerate(ranked(configs, order))}
+    rank = [(s, position[c]) for s, c in zip(both.surface, configs, strict=True)]
     both = both.iloc[sorted(range(len(both)), key=rank.__getitem__)].reset_index(drop=True)
     return pd.DataFrame(
         {
