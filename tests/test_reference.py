@@ -311,6 +311,13 @@ def test_the_reference_target_runs_the_real_scripts_offline(tmp_path: Path) -> N
     assert out.stdout.replace('"', "").split()[1:] == [
         "gpal,1,authors", "gpal,3,authors", "gpal,global,authors"
     ]  # fmt: skip
+    out = run_gpal(
+        "query", "--database", "results/reference_tiny/reference/combined.duckdb", "--format",
+        "csv", "SELECT implementation, count(*) AS n FROM trials GROUP BY 1 ORDER BY 1",
+        cwd=workdir,
+    )  # fmt: skip
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.replace('"', "").split() == ["implementation,n", "authors,12", "gpal,7"]
     claims = pd.read_csv(workdir / "results/reference_tiny/reference/reproduction.csv")
     assert (claims.authors != "not run").any() and (claims.authors == "not run").any()
     paper = (workdir / "results/reference_tiny/reference/reproduction.md").read_text()

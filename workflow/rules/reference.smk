@@ -224,10 +224,32 @@ if "paper" in REFERENCE_STUDIES:
             " --headline {output.headline} --html {output.html} 2> {log}"
 
 
+rule reference_combined:
+    """Every study's trials of both implementations in one database (column
+    implementation): gpal's side and the authors' scripts' of each study run."""
+    input:
+        gpal=[GPAL_SIDE[study] for study in REFERENCE_STUDIES],
+        authors=[REFERENCE_DATABASE[study] for study in REFERENCE_STUDIES],
+    output:
+        database=in_results("reference/combined.duckdb"),
+    conda:
+        ENV
+    log:
+        in_results("logs/reference_combined.log"),
+    threads: 1
+    resources:
+        mem_mb=3000,
+        runtime=15,
+    params:
+        databases=lambda w, input: " ".join(f"--database {d}" for d in input),
+    shell:
+        "gpal combine-db {params.databases} --out {output.database} 2> {log}"
+
+
 rule reference:
-    """Per study run, its database and its report."""
+    """Per study run, its database and its report, and the combined database."""
     default_target: False
     input:
-        [REFERENCE_DATABASE[study] for study in REFERENCE_STUDIES],
+        rules.reference_combined.output,
         rules.reference_followup.output if "followup" in REFERENCE_STUDIES else [],
         rules.reference_reproduction.output if "paper" in REFERENCE_STUDIES else [],

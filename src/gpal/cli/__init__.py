@@ -26,6 +26,7 @@ SUBCOMMANDS = (
     data.add_obtain_raw,
     data.add_derive_dem,
     database.add_build_db,
+    database.add_combine_db,
     reports.add_plot,
     reports.add_animate,
     reports.add_report,

@@ -41,6 +41,18 @@ def cmd_build_db(args: argparse.Namespace) -> None:
             print(f"table: {path}", file=sys.stderr)
 
 
+def cmd_combine_db(args: argparse.Namespace) -> None:
+    from gpal.database_combine import combine_databases
+
+    check_writable(Path(args.out))
+    counts = combine_databases([Path(d) for d in args.database], Path(args.out))
+    print(
+        f"database: {counts.get('trials', 0)} trials of {len(args.database)} databases "
+        f"-> {args.out}",
+        file=sys.stderr,
+    )
+
+
 def cmd_query(args: argparse.Namespace) -> None:
     """Run SQL (inline or from ``--file``) on the database; print or write the result.
 
@@ -90,6 +102,20 @@ def add_build_db(sub: Subcommands) -> None:
         "--settings-json of gpal trial, with fit.mode); a trace run otherwise is refused",
     )
     db.set_defaults(func=cmd_build_db)
+
+
+def add_combine_db(sub: Subcommands) -> None:
+    """`gpal combine-db`."""
+    db = sub.add_parser(
+        "combine-db",
+        help="stack results databases of different implementations (gpal, the authors' "
+        "scripts) into one, column implementation telling them apart",
+    )
+    db.add_argument(
+        "--database", action="append", required=True, help="a results database (repeat)"
+    )
+    db.add_argument("--out", required=True, help="the combined database to write")
+    db.set_defaults(func=cmd_combine_db)
 
 
 def add_query(sub: Subcommands) -> None:
