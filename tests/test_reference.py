@@ -141,6 +141,33 @@ def test_the_seed_papers_script_runs_patched_without_its_bnn_half(tmp_path: Path
     assert "\n" not in str(failure.value)
 
 
+def test_the_seed_papers_science_blind_script_runs_patched_along_its_path(
+    tmp_path: Path,
+) -> None:
+    """The real science-blind script, its BNN half cut and its path capped to 10 + 2
+    samples: its trace follows its spiral (not the cells 10, 11, 12 it measures distance
+    along, D11), every sample from the 10th on has a model, and it ends with path_end."""
+    from gpal.cli import main
+    from gpal.storage import read_trace, write_surface
+    from gpal.surfaces import build_surface, load_catalog
+
+    surface = build_surface(load_catalog()["parabola"])
+    write_surface(surface, tmp_path / "parabola.parquet")
+    record, trace = tmp_path / "run.npz", tmp_path / "trace.parquet"
+    common = ["--surface-file", str(tmp_path / "parabola.parquet"), "--record", str(record)]
+    script = str(PAPER_SCRIPT / "IL_BNN_GP_compare_incremental.py")
+    main(["reference-trial", "--script", "il_spiral_2", "--seed", "0", "--max-iterations", "2",
+          "--script-file", script, *common])  # fmt: skip
+    main(["reference-read", "--record", str(record), "--trace", f"={trace}",
+          "--surface-file", str(tmp_path / "parabola.parquet")])  # fmt: skip
+    frame = read_trace(trace)
+    assert len(frame) == 12 and frame.cell.iloc[0] == surface.grid.index(10, 10)  # centre
+    assert frame.distance.iloc[1:].between(0.1, 0.21).all()  # spiral steps, not raster jumps
+    assert frame.rmse_true.notna().tolist() == [False] * 9 + [True] * 3
+    assert frame.stop_reason.iloc[-1] == "path_end"
+    assert np.allclose(frame.y_obs, frame.y_true)  # trained on the truth (D2)
+
+
 def test_each_script_gets_its_own_command_line_for_a_gpal_surface() -> None:
     from gpal.reference.scripts import is_lunar, script
 
@@ -161,14 +188,19 @@ def test_the_plan_runs_each_study_s_scripts_on_its_own_surfaces_and_seeds() -> N
 
     reference = {
         "followup": {"surfaces": ["parabola_uniform"], "seeds": 1},
-        "paper": {"surfaces": ["parabola", "lunar_3km"], "seeds": 2},
+        "paper": {"surfaces": ["parabola", "lunar_3km"], "seeds": 2, "blind_seeds": 1},
     }
     runs = planned_runs(reference)
     assert ("conventional", "parabola_uniform", 0) in runs
-    assert ("al_local", "lunar_3km", 1) in runs and len(runs) == 3 + 3 * 2 * 2
+    assert ("al_local", "lunar_3km", 1) in runs
+    # the science-blind script: its own seeds, and no lunar_3km (it crops 6 km only)
+    assert ("il_snake_5", "parabola", 0) in runs and ("il_snake_5", "parabola", 1) not in runs
+    assert not any(name.startswith("il_") and surface == "lunar_3km" for name, surface, _ in runs)
+    assert len(runs) == 3 + 3 * 2 * 2 + 7 * 1
     paper = planned_traces("{surface}/{strategy}/{horizon}/{seed}", reference, "paper")
-    assert "parabola/gpal/3/1" in paper and len(paper) == 3 * 2 * 2
-    assert len(planned_runs({"followup": None, "paper": reference["paper"]})) == 12
+    assert "parabola/gpal/3/1" in paper and "parabola/spiral/4/0" in paper
+    assert len(paper) == 3 * 2 * 2 + 7
+    assert len(planned_runs({"followup": None, "paper": reference["paper"]})) == 12 + 7
     with pytest.raises(ValueError, match=r"reference\.paper\.surfaces holds 'townsend'"):
         planned_runs({"paper": {"surfaces": ["townsend"], "seeds": 1}})
 

@@ -26,10 +26,14 @@ raw_files:
   distance-normalized_AL.py:
     sha256: 501f8460a74b7c74299a458d4693152ec11af24a37cc4d7d7ac7a30fe5cee996
     url: https://raw.githubusercontent.com/xfyna/Action_Cost_AL/dfe0d0a5731b5ede750d0bcf4f65e879e600ad2d/distance-normalized_AL.py
-  # The seed paper's GP script (its BNN half cut by a patch kept in gpal, docs/reference.md).
+  # The seed paper's GP scripts, active learning and science-blind (their BNN half cut by
+  # a patch kept in gpal, docs/reference.md).
   LBNN_GP_compare_activelearning.py:
     sha256: 1586fc21efd89bb20856d153c1c223366c652239c3bf537c8ce42e834dde1694
     url: https://raw.githubusercontent.com/xfyna/AL-BNN-GP/5e0a1b459ede6e115b4a8233b09062aa5a49a0ef/LBNN_GP_compare_activelearning.py
+  IL_BNN_GP_compare_incremental.py:
+    sha256: 6980abae08e59a1b9dc26c3e4530767b6cd9830299d964eada0f8a884b00a7f1
+    url: https://raw.githubusercontent.com/xfyna/AL-BNN-GP/5e0a1b459ede6e115b4a8233b09062aa5a49a0ef/IL_BNN_GP_compare_incremental.py
   Shoemaker_280mIceExposures.tif:
     sha256: b351cdfe120baefea8f91cd1707833662033e36c541972a9f57d08f2426428e1
     url: https://raw.githubusercontent.com/xfyna/AL-BNN-GP/71c274bca437f0e573a5f891dfc980d2ed31e388/Shoemaker_280mIceExposures.tif
@@ -124,12 +128,15 @@ reference:
     seeds: 10
     gpal_configs: [workflow/config_followup.yaml]
     gpal_results: results/followup
-  # the seed paper's GP script (xfyna/AL-BNN-GP), GPAL NN, local and global, on the
-  # surfaces whose grid it has (its Townsend grid is not the paper's, D13; its lunar crop
-  # is 3 km only); gpal's side is this default study
+  # the seed paper's scripts (xfyna/AL-BNN-GP): GPAL NN, local and global, and the
+  # science-blind spiral and snake paths, each on the surfaces whose grid it has (their
+  # Townsend grid is not the paper's, D13; the science-blind script crops 6 km only);
+  # science-blind paths on as many seeds as gpal's design gives them; gpal's side is this
+  # default study
   paper:
-    surfaces: [parabola, parabola_noisy, lunar_3km]
-    seeds: 6
+    surfaces: [parabola, parabola_noisy, lunar_3km, lunar_6km]
+    seeds: 3
+    blind_seeds: 2
     gpal_configs: [workflow/config.yaml]
     gpal_results: results
 

@@ -174,7 +174,7 @@ properties:
           - $ref: "#/$defs/reference_study"
             properties:
               surfaces:
-                items: {enum: [parabola, parabola_noisy, lunar_3km]}
+                items: {enum: [parabola, parabola_noisy, lunar_3km, lunar_6km]}
   metrics:
     type: object
     additionalProperties: false
@@ -244,6 +244,10 @@ $defs:
         uniqueItems: true
         description: gpal surfaces whose twins the study's scripts run
       seeds: {type: integer, minimum: 1, description: "seeds 0..seeds-1 of every script"}
+      blind_seeds:
+        type: integer
+        minimum: 0
+        description: seeds of a science-blind script (default seeds; 0 = not run)
       gpal_configs:
         type: array
         minItems: 1

@@ -14,5 +14,6 @@ reference:
   paper:
     surfaces: [parabola]
     seeds: 1
+    blind_seeds: 0  # the science-blind script is run by a unit test (tests/test_reference.py)
     gpal_configs: [workflow/config.yaml, tests/config/reference_paper_gpal_tiny.yaml]
     gpal_results: results/reference_tiny/paper_gpal

@@ -62,7 +62,7 @@ rule reference_run:
             if plan.is_lunar(w.surface)
             else []
         ),
-        patch=lambda w: [str(PATCHES / SCRIPTS[w.script].patch)] if SCRIPTS[w.script].patch else [],
+        patches=lambda w: [str(PATCHES / name) for name in SCRIPTS[w.script].patches(w.surface)],
     output:
         record=REFERENCE_RECORD,
     conda:

@@ -58,7 +58,8 @@ def cmd_reference_trial(args: argparse.Namespace) -> None:
             f"{args.script} {surface.name} seed {args.seed}: {message}", file=sys.stderr, flush=True
         )
 
-    patched = f", patched: {spec.patch}" if spec.patch else ""
+    patches = spec.patches(surface.name)
+    patched = f", patched: {', '.join(patches)}" if patches else ""
     say(f"running {' '.join(argv)} (plotting {'on' if args.plotting else 'off'}{patched})")
     scratch = Path(tempfile.mkdtemp(prefix="gpal-reference-", dir=args.scratch))
     try:
@@ -69,8 +70,10 @@ def cmd_reference_trial(args: argparse.Namespace) -> None:
             if role in inputs:
                 (workdir / name).symlink_to(Path(inputs[role]).resolve())
         to_run = script_file
-        if spec.patch:
-            to_run = apply_patch(script_file, PATCHES / spec.patch, scratch)
+        for k, name in enumerate(patches):  # each onto the last one's output
+            out_dir = scratch / f"patched{k}"
+            out_dir.mkdir()
+            to_run = apply_patch(to_run, PATCHES / name, out_dir)
         run = run_script(
             to_run,
             argv,
@@ -81,6 +84,9 @@ def cmd_reference_trial(args: argparse.Namespace) -> None:
             plotting=args.plotting,
             progress=say,
             max_iterations=args.max_iterations,
+            order_variable=spec.order_variable,
+            targets_variable=spec.targets_variable,
+            blind=spec.blind,
         )
         logs = list((scratch / "GPAL").glob("*/log.txt"))
         if args.script_log and logs:
@@ -93,8 +99,7 @@ def cmd_reference_trial(args: argparse.Namespace) -> None:
         "repository": spec.repository,
         "sha256": sha256_of(script_file),
         "argv": argv,
-        "patch": spec.patch,
-        "patch_sha256": sha256_of(PATCHES / spec.patch) if spec.patch else None,
+        "patches": {name: sha256_of(PATCHES / name) for name in patches},
         "surface": surface.name,
         "seed": args.seed,
         "base_seed": args.base_seed,

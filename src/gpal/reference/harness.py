@@ -299,6 +299,16 @@ def _script_environment(workdir: Path, argv: Sequence[str], plotting: bool) -> I
         plt.close("all")
 
 
+def _cap(namespace: dict, iterations: int, order_variable: str, blind: bool) -> None:
+    """Cut the script's loop to ``iterations`` (short test runs): its ``sample_iter``
+    once set, or for a science-blind script its path, to its ``n_start`` initial samples
+    plus ``iterations``, once both are set (before its loop reads the path's length)."""
+    if "sample_iter" in namespace:
+        namespace["sample_iter"] = min(int(namespace["sample_iter"]), iterations)
+    if blind and "n_start" in namespace and order_variable in namespace:
+        namespace[order_variable] = namespace[order_variable][: namespace["n_start"] + iterations]
+
+
 def seed_everything(seed: int) -> None:
     """The three generators the scripts draw from, seeded from the trial's seed."""
     import torch
@@ -318,15 +328,24 @@ def run_script(
     plotting: bool = False,
     progress: object = None,
     max_iterations: int | None = None,
+    order_variable: str = "i_train_GP",
+    targets_variable: str = "y_train_full",
+    blind: bool = False,
 ) -> ScriptRun:
     """Run the script at ``path`` with ``sys.argv = argv`` in ``workdir`` and return what
     it left: per policy (``suffixes``) its sample order and end, and every model.
 
+    A policy's samples are read from ``order_variable`` and the values it learned, per
+    cell, from ``targets_variable`` (each with the policy's suffix). For a ``blind``
+    script that variable is its whole planned path: the samples are the path's first
+    ones, as many as its largest model was trained on, and its planned length is the
+    path's.
+
     ``workdir`` must hold the script's input files; the script writes its trial folder to
     ``workdir/../GPAL/`` (its own choice), which must exist. ``progress``, if given, is
     called with a one-line message at each policy's start and end and every minute.
-    ``max_iterations`` caps the script's loop length ``sample_iter`` right after the
-    script sets it (short test runs; None runs the script's own length).
+    ``max_iterations`` caps the script's loop right after the script sets its length
+    (:func:`_cap`; short test runs; None runs the script's own length).
     """
     import torch
 
@@ -366,20 +385,21 @@ def run_script(
                     ends[policy] = "stall"
                     say(f"policy {policy}: stalled (no new model for {stall_seconds} s)")
                 except Exception as err:  # the script's own failure, recorded, not hidden
-                    if policy is None and not ends:
+                    started = policy if policy is not None else observer.policy
+                    if started is None:
                         raise ReferenceRunError(
                             f"{path.name} line {node.lineno} failed before its first policy: "
                             f"{type(err).__name__}: {err}"
                         ) from err
-                    if policy is not None:
-                        ends.setdefault(policy, f"error: {type(err).__name__}: {err}")
-                        say(f"policy {policy}: {ends[policy]}")
+                    if started not in ends:  # the policy (or its set-up after its first model)
+                        ends[started] = f"error: {type(err).__name__}: {err}"
+                        say(f"policy {started}: {ends[started]} (line {node.lineno})")
                     else:  # the script's summary after its policies: logged, not read
                         say(f"line {node.lineno}: {type(err).__name__}: {err}")
                 finally:
                     watchdog.disarm()
-                if max_iterations is not None and "sample_iter" in namespace:
-                    namespace["sample_iter"] = min(int(namespace["sample_iter"]), max_iterations)
+                if max_iterations is not None:
+                    _cap(namespace, max_iterations, variable(order_variable, suffixes[0]), blind)
                 if policy is not None:
                     cpu[policy] += time.process_time() - t_cpu
                     wall[policy] += time.monotonic() - t_wall
@@ -391,11 +411,18 @@ def run_script(
         signal.signal(signal.SIGUSR1, previous_handler)
     if not observer.grid:
         raise ReferenceRunError(f"{path.name} fitted no model: nothing to read")
+    planned = int(namespace.get("sample_iter", 0))
+    orders = {s: [int(c) for c in namespace.get(variable(order_variable, s), [])] for s in suffixes}
+    if blind:  # the path was planned whole; it was sampled as far as its models reached
+        planned = max((len(order) for order in orders.values()), default=0)
+        for s in suffixes:
+            taken = max((m.n_train for m, _ in observer.models if m.policy == s), default=0)
+            orders[s] = orders[s][:taken]
     policies = {
         s: PolicyRun(
             suffix=s,
-            order=[int(c) for c in namespace.get(variable("i_train_GP", s), [])],
-            targets=np.asarray(namespace.get(variable("y_train_full", s), []), dtype=np.float64),
+            order=orders[s],
+            targets=np.asarray(namespace.get(variable(targets_variable, s), []), dtype=np.float64),
             script_rmse=[float(v) for v in namespace.get(variable("y_RMS_GP", s), [])],
             end=ends.get(s, "error: the policy never ran"),
             cpu_seconds=cpu[s],
@@ -409,7 +436,7 @@ def run_script(
         observed=observer.grid["observed"],
         policies=policies,
         models=[record for record, _ in observer.models],
-        planned_samples=int(namespace.get("sample_iter", 0)),
+        planned_samples=planned,
         cpu_seconds=time.process_time() - started_cpu,
         wall_seconds=time.monotonic() - started_wall,
     )

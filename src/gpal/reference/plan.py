@@ -34,19 +34,28 @@ def studies(reference: Mapping[str, object]) -> dict[str, Mapping[str, object]]:
 
 def planned_runs(reference: Mapping[str, object]) -> list[tuple[str, str, int]]:
     """Every script run, as (script, surface, seed): each script of each study run, on
-    each of that study's surfaces and seeds."""
+    each of that study's surfaces it has a twin of, for the study's seeds (its
+    ``blind_seeds`` for a science-blind script, if set)."""
     runs = []
     for study, settings in studies(reference).items():
-        for name, spec in SCRIPTS.items():
-            if spec.study != study:
-                continue
-            for surface in settings["surfaces"]:  # type: ignore[attr-defined]
-                if surface not in spec.surfaces:
-                    raise ValueError(
-                        f"config: reference.{study}.surfaces holds {surface!r}, which "
-                        f"{spec.file} has no twin of: use some of {sorted(spec.surfaces)}"
-                    )
-                runs += [(name, surface, seed) for seed in range(int(settings["seeds"]))]  # type: ignore[call-overload]
+        scripts = {name: spec for name, spec in SCRIPTS.items() if spec.study == study}
+        for surface in settings["surfaces"]:  # type: ignore[attr-defined]
+            if not any(surface in spec.surfaces for spec in scripts.values()):
+                twins = sorted({s for spec in scripts.values() for s in spec.surfaces})
+                raise ValueError(
+                    f"config: reference.{study}.surfaces holds {surface!r}, which no "
+                    f"script of the study has a twin of: use some of {twins}"
+                )
+        for name, spec in scripts.items():
+            seeds = int(settings["seeds"])  # type: ignore[call-overload]
+            if spec.blind:
+                seeds = int(settings.get("blind_seeds", seeds))  # type: ignore[attr-defined]
+            runs += [
+                (name, surface, seed)
+                for surface in settings["surfaces"]  # type: ignore[attr-defined]
+                if surface in spec.surfaces
+                for seed in range(seeds)
+            ]
     return runs
 
 

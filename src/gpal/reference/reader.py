@@ -73,9 +73,16 @@ def _rmse(a: np.ndarray, b: np.ndarray) -> float | None:
 
 
 def policy_trace(
-    run: ScriptRun, policy: Policy, surface: Surface, seed: int, cells: np.ndarray
+    run: ScriptRun,
+    policy: Policy,
+    surface: Surface,
+    seed: int,
+    cells: np.ndarray,
+    blind: bool = False,
 ) -> pd.DataFrame:
-    """One policy's samples as a gpal trace (rows in the script's sample order)."""
+    """One policy's samples as a gpal trace (rows in the script's sample order); a
+    ``blind`` script's run that took its whole path ends with ``path_end``, as gpal's
+    science-blind trials do."""
     done: PolicyRun = run.policies[policy.suffix]
     order = np.asarray(done.order, dtype=np.int64)
     ours = cells[order]
@@ -153,7 +160,8 @@ def policy_trace(
             previous_mean = mean
         rows.append(row)
     if rows:
-        rows[-1]["stop_reason"] = done.end if done.end in ("budget", "stall") else "error"
+        end = done.end if done.end in ("budget", "stall") else "error"
+        rows[-1]["stop_reason"] = "path_end" if blind and end == "budget" else end
     frame = pd.DataFrame(rows)
     for name in NOT_COMPUTED_BY_AUTHORS:
         frame[name] = None
@@ -186,7 +194,8 @@ def reference_traces(
             "base_seed": about["base_seed"],
             "n0": n0,
             "budget_fraction": None,
-            "budget_samples": n0 + run.planned_samples,
+            # a blind script's budget is its path; the others' n0 plus their loop
+            "budget_samples": run.planned_samples if spec.blind else n0 + run.planned_samples,
             "variance_stop": None,
             "fit": {"mode": AUTHORS},
             "surface_info": surface.describe(),
@@ -203,5 +212,6 @@ def reference_traces(
                 "script_rmse": done.script_rmse,
             },
         }
-        out[policy.suffix] = (policy_trace(run, policy, surface, seed, cells), config)
+        trace = policy_trace(run, policy, surface, seed, cells, blind=spec.blind)
+        out[policy.suffix] = (trace, config)
     return out

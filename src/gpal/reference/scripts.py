@@ -12,7 +12,7 @@ to.
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 #: Unified diffs applied to a verified script before it runs (:attr:`Script.patch`).
@@ -52,9 +52,30 @@ class Script:
     #: the file runs as it is), and why it is needed.
     patch: str | None = None
     patch_reason: str = ""
+    #: Further patches for one surface (applied after ``patch``), by gpal surface.
+    surface_patches: Mapping[str, str] = field(default_factory=dict)
+    #: A science-blind script: it fits its GP along a fixed path (``i_train_full``, all of
+    #: which it samples) on the truth ``y_true``, instead of choosing each sample.
+    blind: bool = False
 
     def policy(self, suffix: str) -> Policy:
         return next(p for p in self.policies if p.suffix == suffix)
+
+    def patches(self, surface: str) -> list[str]:
+        """The patches a run on ``surface`` applies, in order."""
+        extra = [self.surface_patches[surface]] if surface in self.surface_patches else []
+        return ([self.patch] if self.patch else []) + extra
+
+    @property
+    def order_variable(self) -> str:
+        """The variable holding a policy's samples in order: the cells it chose, or the
+        science-blind path (of which the samples taken are the first ones)."""
+        return "i_train_full" if self.blind else "i_train_GP"
+
+    @property
+    def targets_variable(self) -> str:
+        """The variable holding, per cell, the values the policy's GP is trained on."""
+        return "y_true" if self.blind else "y_train_full"
 
     def argv(self, surface: str, seed: int) -> list[str]:
         """The script's ``sys.argv`` for a run on gpal's ``surface``."""
@@ -81,26 +102,39 @@ FOLLOWUP_SURFACES = {
     "lunar_6km_uniform": ("Lunar",),
 }
 
-#: The seed paper script's function and noise arguments (``sys.argv[1:3]``) for each gpal
-#: surface of the paper's design whose grid is the script's: its Townsend grid is not the
-#: paper's (D13) and its lunar crop is 3 km only (``r_disp = 3`` in its code).
+#: The seed paper's active-learning script's function and noise arguments
+#: (``sys.argv[1:3]``) for each gpal surface of the paper's design whose grid is the
+#: script's: its Townsend grid is not the paper's (D13); its lunar crop is 3 km
+#: (``r_disp = 3`` in its code), 6 km with a patch.
 PAPER_SURFACES = {
     "parabola": ("parabola", "none"),
     "parabola_noisy": ("parabola", "noise"),
     "lunar_3km": ("lunar", "none"),
+    "lunar_6km": ("lunar", "none"),
 }
 
-#: Why the seed paper's script runs patched (patches/LBNN_GP_compare_activelearning.diff).
+#: The seed paper's science-blind script's surfaces: its lunar crop is 6 km (``r = 6``).
+BLIND_SURFACES = {
+    "parabola": ("parabola", "none"),
+    "parabola_noisy": ("parabola", "noise"),
+    "lunar_6km": ("lunar", "none"),
+}
+
+#: Why the seed paper's scripts run patched (patches/*.diff, docs/reference.md).
 PAPER_PATCH_REASON = (
     "cuts the BNN half (deepxde, 10 000 training iterations per sample, and the figure "
     "that plots it): the GP half reads none of its state"
+)
+BLIND_PATCH_REASON = (
+    f"{PAPER_PATCH_REASON}; the GP's first training data are read from the arrays the "
+    "BNN's copy was made of"
 )
 
 
 def _paper_script(constraint: str, local: str, horizon: str, label: str) -> Script:
     """The seed paper's active-learning script with its constraint and local flags
     (``sys.argv[6:8]``): kernel RBF; the polynomial rank and ``r_disp`` arguments are
-    read by no branch a run takes."""
+    read by no branch a run takes. On lunar_6km a second patch sets its crop to 6 km."""
     return Script(
         "LBNN_GP_compare_activelearning.py",
         PAPER_REPOSITORY,
@@ -110,6 +144,23 @@ def _paper_script(constraint: str, local: str, horizon: str, label: str) -> Scri
         options=("RBF", "4", "3", constraint, local),
         patch="LBNN_GP_compare_activelearning.diff",
         patch_reason=PAPER_PATCH_REASON,
+        surface_patches={"lunar_6km": "LBNN_GP_compare_activelearning_6km.diff"},
+    )
+
+
+def _blind_script(path: str, strategy: str, horizon: str) -> Script:
+    """The seed paper's science-blind script on its path ``path`` (spiral or snake, the
+    boustrophedon) with spacing ``horizon`` (``sys.argv[3:5]``)."""
+    return Script(
+        "IL_BNN_GP_compare_incremental.py",
+        PAPER_REPOSITORY,
+        (Policy("", strategy, horizon, f"{path} {horizon}dx"),),
+        study="paper",
+        surfaces=BLIND_SURFACES,
+        options=(path, horizon),
+        patch="IL_BNN_GP_compare_incremental.diff",
+        patch_reason=BLIND_PATCH_REASON,
+        blind=True,
     )
 
 
@@ -120,6 +171,7 @@ def _paper_script(constraint: str, local: str, horizon: str, label: str) -> Scri
 #: global, gpal's ``gpal`` at horizon global). The seed paper's NN and local are one
 #: code path (D7: a 3 sqrt(3) dx disk); its global moves one step toward the global
 #: argmax (constraint flag 1; flag 0 is the unconstrained branch of D8, not in the paper).
+#: The seed paper's science-blind script follows its spiral or snake path at a spacing.
 SCRIPTS: dict[str, Script] = {
     "conventional": Script(
         "conventional_unconstrained_AL.py",
@@ -155,6 +207,8 @@ SCRIPTS: dict[str, Script] = {
     "al_nn": _paper_script("1", "2", "1", "GPAL NN"),
     "al_local": _paper_script("1", "1", "3", "GPAL local"),
     "al_global": _paper_script("1", "0", "global", "GPAL global"),
+    **{f"il_spiral_{h}": _blind_script("spiral", "spiral", h) for h in ("1", "2", "4")},
+    **{f"il_snake_{h}": _blind_script("snake", "boustrophedon", h) for h in ("1", "2", "5", "10")},
 }
 
 #: The studies whose designs the scripts reproduce, in the config's ``reference`` order.
