@@ -212,6 +212,38 @@ def test_a_stalled_policy_ends_as_a_stall_and_the_scripts_next_policy_still_runs
     assert a.script_rmse == [0.5] * 4
 
 
+#: Policy a fails after its first model, before its loop; policy b runs as planned.
+FAILING_SCRIPT = (
+    FAKE_SCRIPT.split("sample_iter = 4")[0]
+    + """
+sample_iter = 2
+i_train_GP_a = [0]
+likelihood_a, model_a = fit(i_train_GP_a, y_train_full_a)
+y_RMS_GP_a = [1.0 / len([])]
+for i_train_a in range(sample_iter):
+    i_train_GP_a.append(i_train_a + 1)
+    likelihood_a, model_a = fit(i_train_GP_a, y_train_full_a)
+i_train_GP_b = [0]
+for i_train_b in range(2):
+    likelihood_b, model_b = fit(i_train_GP_b, y_train_full_b)
+    i_train_GP_b.append(i_train_b + 1)
+"""
+)
+
+
+def test_a_policy_that_fails_after_its_first_model_stops_there(tmp_path: Path) -> None:
+    """The failure ends the policy as an error (its loop does not run on the broken
+    state, as the script would not have gone on) and the next policy still runs."""
+    script = tmp_path / "failing.py"
+    script.write_text(FAILING_SCRIPT)
+    (tmp_path / "run").mkdir()
+    run = run_script(script, ["failing.py"], tmp_path / "run", ["a", "b"], seed=1)
+    a, b = run.policies["a"], run.policies["b"]
+    assert a.end.startswith("error: ZeroDivisionError") and a.order == [0]
+    assert [(m.policy, m.n_train) for m in run.models] == [("a", 1), ("b", 1), ("b", 2)]
+    assert b.end == "budget" and b.order == [0, 1, 2]
+
+
 def test_every_model_is_seen_with_its_training_size_and_evaluated_on_every_cell(
     fake_run,
 ) -> None:

@@ -366,6 +366,8 @@ def run_script(
             seed_everything(seed)
             for node in tree.body:
                 policy = statement_policy(node, suffixes)
+                if policy is not None and ends.get(policy, "").startswith("error"):
+                    continue  # a failed policy stops there, as the script would have
                 code = compile(ast.Module(body=[node], type_ignores=[]), str(path), "exec")
                 if policy is not None and policy not in ends and observer.policy != policy:
                     say(f"policy {policy}: started")
