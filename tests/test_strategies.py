@@ -10,6 +10,7 @@ x2 at i1 = 0, h, 2h, ..., alternating direction from (x1 min, x2 min)).
 from __future__ import annotations
 
 import math
+import re
 from collections.abc import Callable, Iterator
 from dataclasses import replace
 from pathlib import Path
@@ -444,9 +445,13 @@ class Recorded:
         self.name = inner.name
         self.science_driven = inner.science_driven
         self.decisions: list[tuple[np.ndarray, int | None]] = []
+        self.drew = False  # whether it drew from the trial's generator
 
     def next_cell(self, view: StepView) -> int | None:
+        assert view.rng is not None  # every decision of a trial has its generator
+        state = view.rng.bit_generator.state
         cell = self.inner.next_cell(view)
+        self.drew |= view.rng.bit_generator.state != state
         self.decisions.append((view.visited.copy(), cell))
         return cell
 
@@ -458,8 +463,9 @@ def assert_meets_the_contract(
     is an unvisited cell of the grid or None; the trial samples exactly those decisions
     (after the initial walk of a science-driven strategy) and never resamples; it runs
     its budget unless the strategy ends it; a science-driven strategy moves as
-    :func:`_check_contract_moves` says; the same seed gives the same trace; and the
-    trace passes the trace checks (`gpal check-traces`)."""
+    :func:`_check_contract_moves` says; the same seed gives the same trace; a strategy
+    that draws from the trial's generator (``view.rng``) takes another path for another
+    seed; and the trace passes the trace checks (`gpal check-traces`)."""
     info = REGISTRY[strategy]
     built: list[Recorded] = []
 
@@ -491,6 +497,9 @@ def assert_meets_the_contract(
     if info.factory.science_driven:
         _check_contract_moves(trace, surface.grid, parse_horizon(strategy, h))
     pd.testing.assert_frame_equal(_data(run_trial(surface, config)), _data(trace))
+    if strategy_run.drew:  # its own choices follow the seed
+        other = run_trial(surface, replace(config, seed=2))
+        assert other["cell"].iloc[walked:].tolist() != cells[walked:].tolist()
     write_trace(trace, out, {**config.as_dict(), "surface_info": surface.describe()})
     assert trace_problem(out) is None
 
@@ -562,6 +571,7 @@ class EveryOtherCell:
 
     def next_cell(self, view: StepView) -> int | None:
         return next((c for c in self.path if not view.visited[c]), None)
+
 '''
 
 
@@ -663,3 +673,170 @@ def test_gpal_jump_horizon_one_exhausts_and_falls_back(
     trace = run_trial(surface, config)
     assert sorted(trace["cell"]) == list(range(25))
     assert _check_moves(trace, surface.grid, 1, jump=True) >= 1
+
+
+def readme_plugin(tmp_path: Path, name: str) -> Path:
+    """The plugin file the README shows as ``workflow/strategies/<name>``, written out."""
+    readme = (REPO / "README.md").read_text()
+    block = readme.split(f"`workflow/strategies/{name}`\n```python\n", 1)[1].split("```", 1)[0]
+    path = tmp_path / name
+    path.write_text(block)
+    return path
+
+
+def test_the_readmes_random_walk_meets_the_contract_and_follows_the_seed(
+    tmp_path: Path, make_surface: Callable[..., Surface], cheap_fit: FitSettings
+) -> None:
+    """The README's random walk, as printed: the contract holds (so another seed takes
+    another path), the same seed gives the same path, and its draws leave the trial's
+    other streams alone (its noise is the same as a strategy's that draws nothing)."""
+    from gpal.strategies.plugins import unload_plugin
+
+    path = readme_plugin(tmp_path, "random_walk.py")
+    try:
+        assert load_plugin(path) == ("random_walk",)
+        surface = make_surface(7)
+        assert_meets_the_contract("random_walk", "1", surface, cheap_fit, tmp_path / "t.parquet")
+        config = TrialConfig("tiny", "random_walk", "1", seed=1, n0=5, fit=cheap_fit)
+        first, other = run_trial(surface, config), run_trial(surface, replace(config, seed=2))
+        assert first.cell.tolist() != other.cell.tolist()
+        blind = run_trial(surface, replace(config, strategy="spiral", horizon="1"))
+        noise = dict(zip(blind.cell, blind.y_obs, strict=True))
+        shared = [(noise[c], y) for c, y in zip(first.cell, first.y_obs, strict=True) if c in noise]
+        assert shared and all(theirs == ours for theirs, ours in shared)
+    finally:
+        unload_plugin(path)
+
+
+#: Plugin strategies that break the rules, one way each.
+FAULTY_PLUGIN = """
+import numpy as np
+
+from gpal.strategies import StepView, register
+
+
+class Faulty:
+    science_driven = False
+
+    def __init__(self, grid, horizon):
+        self.size = grid.size
+
+
+@register("faulty_raises", horizons=("1",))
+class Raises(Faulty):
+    def next_cell(self, view: StepView):
+        if view.visited.sum() >= 3:
+            raise KeyError("no such cell")
+        return int(np.flatnonzero(~view.visited)[0])
+
+
+@register("faulty_visited", horizons=("1",))
+class Visited(Faulty):
+    def next_cell(self, view: StepView):
+        return 0
+
+
+@register("faulty_outside", horizons=("1",))
+class Outside(Faulty):
+    def next_cell(self, view: StepView):
+        return self.size
+
+
+@register("faulty_negative", horizons=("1",))
+class Negative(Faulty):
+    def next_cell(self, view: StepView):
+        return -1
+
+
+@register("faulty_float", horizons=("1",))
+class Float(Faulty):
+    def next_cell(self, view: StepView):
+        return 3.0
+"""
+
+
+@pytest.mark.parametrize(
+    ("strategy", "message"),
+    [
+        ("faulty_raises", r"raised KeyError: 'no such cell' at step 3, line 18 of .*faulty\.py"),
+        ("faulty_visited", r"at step 1 returned cell 0, which is visited"),
+        ("faulty_outside", r"at step 0 returned cell 49, outside the grid's cells 0\.\.48"),
+        ("faulty_negative", r"at step 0 returned cell -1, outside the grid's cells"),
+        ("faulty_float", r"at step 0 returned 3\.0 \(float\), not a cell index"),
+    ],
+)
+def test_a_plugin_that_breaks_the_rules_is_named_in_one_line(
+    tmp_path: Path, make_surface: Callable[..., Surface], cheap_fit: FitSettings,
+    strategy: str, message: str,
+) -> None:  # fmt: skip
+    """An exception in a plugin's next_cell, or a choice that is no unvisited cell of the
+    grid, stops the trial with one line naming the strategy, its file, the step and the
+    value (negative cells would otherwise wrap around)."""
+    from gpal.simulate import StrategyFaultError
+
+    path = tmp_path / "faulty.py"
+    path.write_text(FAULTY_PLUGIN)
+    before = set(REGISTRY)
+    try:
+        load_plugin(path)
+        config = TrialConfig("tiny", strategy, "1", seed=1, n0=5, fit=cheap_fit)
+        with pytest.raises(StrategyFaultError, match=message) as failure:
+            run_trial(make_surface(7), config)
+        assert "\n" not in str(failure.value) and f"plugin file {path}" in str(failure.value)
+    finally:
+        for name in set(REGISTRY) - before:
+            del REGISTRY[name]
+
+
+# --- the workflow's own plugin files ---------------------------------------------------
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def workflow_plugins(root: Path = REPO) -> list[Path]:
+    """Every plugin file of a workflow: each ``.py`` file under ``workflow/strategies/``
+    and each file a rule passes with ``strategy_plugin("...")`` (README "Adding a
+    strategy"), so that adding a strategy adds its contract cases with no test edited."""
+    files = set((root / "workflow" / "strategies").glob("*.py"))
+    for rule in (root / "workflow" / "rules").rglob("*.smk"):
+        named = re.findall(r"strategy_plugin\(\s*[\"']([^\"']+)[\"']", rule.read_text())
+        files |= {root / name for name in named}
+    return sorted(files)
+
+
+@pytest.mark.parametrize("path", workflow_plugins() or [pytest.param(None, id="no-plugin-files")])
+def test_every_plugin_file_of_the_workflow_meets_the_contract(
+    path: Path | None, make_surface: Callable[..., Surface], cheap_fit: FitSettings,
+    tmp_path: Path,
+) -> None:  # fmt: skip
+    """The contract on every strategy of every plugin file the workflow has, at each
+    horizon it declares (none today: the case says so and checks nothing else)."""
+    from gpal.strategies.plugins import unload_plugin
+
+    if path is None:
+        assert not workflow_plugins()
+        return
+    try:
+        names = load_plugin(path)
+        assert names, f"{path} registers no strategy"
+        for strategy in names:
+            for h in REGISTRY[strategy].horizons:
+                out = tmp_path / f"{strategy}_{h}.parquet"
+                assert_meets_the_contract(strategy, h, make_surface(7), cheap_fit, out)
+    finally:
+        unload_plugin(path)
+
+
+def test_the_readmes_toy_strategy_is_found_where_the_readme_puts_it(tmp_path: Path) -> None:
+    """A plugin under workflow/strategies/ and one a rule file names elsewhere are both
+    contract cases."""
+    (tmp_path / "workflow" / "strategies").mkdir(parents=True)
+    (tmp_path / "workflow" / "rules" / "strategies").mkdir(parents=True)
+    (tmp_path / "workflow" / "strategies" / "toy.py").write_text("")
+    (tmp_path / "workflow" / "rules" / "strategies" / "other.smk").write_text(
+        'params:\n    plugin=strategy_plugin("plugins/other.py"),\n'
+    )
+    assert workflow_plugins(tmp_path) == [
+        tmp_path / "plugins" / "other.py",
+        tmp_path / "workflow" / "strategies" / "toy.py",
+    ]

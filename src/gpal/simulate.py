@@ -15,6 +15,7 @@ from __future__ import annotations
 import math
 import numbers
 import time
+import traceback
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 
@@ -28,7 +29,8 @@ from gpal.seeding import stream
 from gpal.settings import sample_budget
 from gpal.signals import SignalTracker
 from gpal.stopping import TruthFreeTrace, make_rule
-from gpal.strategies import StepView, make_strategy, parse_horizon
+from gpal.strategies import StepView, Strategy, make_strategy, parse_horizon
+from gpal.strategies.plugins import plugin_file
 from gpal.surfaces import Surface
 
 Progress = Callable[[int, int], None]
@@ -159,14 +161,17 @@ class _Rover:
     def position(self) -> int | None:
         return self.cells[-1] if self.cells else None
 
-    def view(self, horizon: int | None, posterior: GridPosterior | None) -> StepView:
+    def view(
+        self, horizon: int | None, posterior: GridPosterior | None, rng: np.random.Generator
+    ) -> StepView:
         return StepView(
             grid=self.grid,
-            position=self.position,  # type: ignore[arg-type]
+            position=self.position,
             visited=self.visited,
             horizon=horizon,
             mean=posterior.mean if posterior is not None else None,
             variance=posterior.variance if posterior is not None else None,
+            rng=rng,
         )
 
     def move_to(self, cell: int) -> float:
@@ -240,6 +245,49 @@ def _model_columns(
     }
 
 
+class StrategyFaultError(TrialConfigError):
+    """A strategy raised, or chose no valid cell; one line naming it, the step and why."""
+
+
+def _origin(strategy: object) -> str:
+    """Where a strategy is defined, for messages: its plugin file, or gpal's module."""
+    path = plugin_file(type(strategy).__module__)
+    return f"plugin file {path}" if path is not None else f"module {type(strategy).__module__}"
+
+
+def decide(strategy: Strategy, view: StepView, step: int) -> int | None:
+    """The strategy's next cell, checked: an exception it raises in a plugin file, or a
+    choice that is not an unvisited cell of the grid (visited, out of range, negative,
+    not an integer), is a one-line :class:`StrategyFaultError` naming the strategy, its file
+    and line, the step and the value. An exception of a built-in strategy is a gpal
+    defect and keeps its traceback."""
+    name = f"strategy {strategy.name} ({_origin(strategy)})"
+    try:
+        cell = strategy.next_cell(view)
+    except Exception as err:
+        if plugin_file(type(strategy).__module__) is None:
+            raise
+        frames = [f for f in traceback.extract_tb(err.__traceback__) if f.filename != __file__]
+        line = f", line {frames[-1].lineno} of {frames[-1].filename}" if frames else ""
+        reason = str(err).splitlines()[0] if str(err) else ""
+        raise StrategyFaultError(
+            f"{name} raised {type(err).__name__}{': ' + reason if reason else ''} at step "
+            f"{step}{line}: fix the strategy"
+        ) from None
+    if cell is None:
+        return None
+    size = view.visited.size
+    if isinstance(cell, bool) or not isinstance(cell, int | np.integer):
+        problem = f"returned {cell!r} ({type(cell).__name__}), not a cell index (an int) or None"
+    elif not 0 <= cell < size:
+        problem = f"returned cell {cell}, outside the grid's cells 0..{size - 1}"
+    elif view.visited[cell]:
+        problem = f"returned cell {cell}, which is visited or invalid: return an unvisited cell"
+    else:
+        return int(cell)
+    raise StrategyFaultError(f"{name} at step {step} {problem}")
+
+
 def run_trial(
     surface: Surface,
     config: TrialConfig,
@@ -262,6 +310,10 @@ def run_trial(
     strategy = make_strategy(config.strategy, surface.grid, horizon)
     observed = surface.observed(stream(config.base_seed, surface.name, config.seed, "noise"))
     walk_rng = stream(config.base_seed, surface.name, config.seed, "walk")
+    # the strategy's own draws: by its name, so that they disturb no other stream
+    strategy_rng = stream(
+        config.base_seed, surface.name, config.seed, f"strategy:{config.strategy}"
+    )
     n_valid = int(np.isfinite(surface.truth).sum())
     n_max = budget(config, n_valid)
     if n_max > n_valid:
@@ -292,7 +344,7 @@ def run_trial(
             else:
                 cell = rover.random_walk_step(walk_rng)
         else:
-            chosen = strategy.next_cell(rover.view(horizon, posterior))
+            chosen = decide(strategy, rover.view(horizon, posterior, strategy_rng), n)
             if chosen is None:
                 stop_reason = "path_end"
                 break

@@ -25,18 +25,37 @@ class StrategyError(ValueError):
 
 @dataclass(frozen=True)
 class StepView:
-    """The rover's state at a decision point."""
+    """The rover's state at a decision point.
+
+    ``position`` is the rover's cell, None before its first sample (the first decision
+    of a science-blind strategy, which chooses its start). ``rng`` is the trial's own
+    generator for the strategy's random choices: one per trial, drawn on from decision
+    to decision, derived from (base seed, surface, seed, strategy name) and independent
+    of the start cell, walk and noise streams, so a random strategy is reproducible and
+    a strategy that never draws leaves every other draw as it was (None outside a
+    trial)."""
 
     grid: Grid
-    position: int
+    position: int | None
     visited: np.ndarray  # (N,) bool
     horizon: Horizon
     mean: np.ndarray | None = None  # (N,) posterior mean, None before the first fit
     variance: np.ndarray | None = None  # (N,) latent posterior variance
+    rng: np.random.Generator | None = None
+
+    @property
+    def here(self) -> int:
+        """The rover's cell; a :class:`StrategyError` before its first sample."""
+        if self.position is None:
+            raise StrategyError(
+                "the rover has no position before its first sample: choose a start cell "
+                "when view.position is None"
+            )
+        return self.position
 
     def within_horizon(self) -> np.ndarray:
         """Cells inside the horizon square around the rover (all cells if global)."""
-        return self.grid.within(self.position, self.horizon)
+        return self.grid.within(self.here, self.horizon)
 
     def unvisited(self, cells: np.ndarray) -> np.ndarray:
         return cells[~self.visited[cells]]
@@ -47,7 +66,7 @@ class StepView:
         candidates = np.flatnonzero(~self.visited)
         if candidates.size == 0:
             return None
-        dist = np.round(self.grid.distances_from(self.position)[candidates], 9)
+        dist = np.round(self.grid.distances_from(self.here)[candidates], 9)
         tie = (
             np.round(self.grid.distances_from(toward)[candidates], 9)
             if toward is not None

@@ -15,6 +15,14 @@ from gpal.strategies.base import REGISTRY, StrategyError
 #: Plugin files imported so far (resolved path -> the strategies each registered), so
 #: that naming a file twice in one process imports it once.
 _LOADED: dict[Path, tuple[str, ...]] = {}
+#: The file each plugin module was imported from, by module name.
+_FILES: dict[str, Path] = {}
+
+
+def plugin_file(module: str) -> Path | None:
+    """The plugin file module ``module`` (a class's ``__module__``) was imported from,
+    None for a module that is not a plugin (gpal's own strategies)."""
+    return _FILES.get(module)
 
 
 def load_plugin(path: Path | str) -> tuple[str, ...]:
@@ -31,7 +39,8 @@ def load_plugin(path: Path | str) -> tuple[str, ...]:
     key = path.resolve()
     if key in _LOADED:
         return _LOADED[key]
-    spec = importlib.util.spec_from_file_location(f"gpal_plugin_{path.stem}", path)
+    name = f"gpal_plugin_{path.stem}"
+    spec = importlib.util.spec_from_file_location(name, path)
     if spec is None or spec.loader is None:
         raise StrategyError(f"plugin file {path} is not a Python module: pass a .py file")
     module = importlib.util.module_from_spec(spec)
@@ -56,4 +65,16 @@ def load_plugin(path: Path | str) -> tuple[str, ...]:
             f"plugin file {path} fails on import ({type(err).__name__}: {reason}): fix it"
         ) from None
     _LOADED[key] = tuple(sorted(set(REGISTRY) - before))
+    _FILES[name] = path
     return _LOADED[key]
+
+
+def unload_plugin(path: Path | str) -> None:
+    """Take back what :func:`load_plugin` registered from ``path`` (tests that load the
+    workflow's plugin files, so that later ones see the registry as it was)."""
+    key = Path(path).resolve()
+    for name in _LOADED.pop(key, ()):
+        REGISTRY.pop(name, None)
+    for module, file in list(_FILES.items()):
+        if Path(file).resolve() == key:
+            del _FILES[module]

@@ -74,7 +74,7 @@ class SdPerDistance(SciencePolicy):
 
     def score(self, view: StepView, cells: np.ndarray) -> np.ndarray:
         sd = np.sqrt(np.maximum(posterior_variance(view)[cells], 0.0))
-        return sd / view.grid.distances_from(view.position)[cells]
+        return sd / view.grid.distances_from(view.here)[cells]
 
 
 # --- movements: how a policy gets there ------------------------------------------------
@@ -86,7 +86,7 @@ class StepTowardTarget(SciencePolicy):
     unvisited cell nearest the rover (ties toward the target)."""
 
     def move(self, view: StepView, target: int | None) -> int | None:
-        free = view.unvisited(view.grid.neighbours(view.position))
+        free = view.unvisited(view.grid.neighbours(view.here))
         if free.size == 0 or target is None:
             return view.nearest_unvisited(toward=target)
         dist = np.round(view.grid.distances_from(target)[free], 9)
