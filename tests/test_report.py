@@ -149,6 +149,23 @@ def test_report_target_reruns_from_the_database_alone(report_run, tmp_path):
     assert "Nothing to be done" in snakemake(report_run, "-n", "reproduction").stdout
 
 
+def test_a_report_written_elsewhere_leaves_the_studys_own_outputs_alone(report_run, tmp_path):
+    """`gpal report --out elsewhere.md` writes its CSV and headline beside it; the study's
+    results/reproduction.* stay byte-identical and Snakemake plans nothing."""
+    results = report_run / "results"
+    before = {p.name: p.read_bytes() for p in results.glob("reproduction*")}
+    subprocess.run(
+        [sys.executable, "-m", "gpal.cli", "report", "--database", "results/gpal.duckdb",
+         "--out", str(tmp_path / "elsewhere.md")],
+        cwd=report_run, check=True, capture_output=True,
+    )  # fmt: skip
+    assert {p.name for p in tmp_path.iterdir()} == {
+        "elsewhere.md", "elsewhere.csv", "elsewhere_headline.txt"
+    }  # fmt: skip
+    assert {p.name: p.read_bytes() for p in results.glob("reproduction*")} == before
+    assert "Nothing to be done" in snakemake(report_run, "-n", "reproduction").stdout
+
+
 def test_report_on_a_database_without_the_build_table_names_the_rebuild(report_run, tmp_path):
     old = tmp_path / "old.duckdb"
     old.write_bytes((report_run / "results" / "gpal.duckdb").read_bytes())

@@ -244,8 +244,14 @@ def _misplaced(path: Path) -> Path:
     return Path(shutil.copy2(path, bad))
 
 
+def _off_the_grid(path: Path) -> Path:
+    """The gpal trace with one cell outside its grid (what check-traces refuses)."""
+    return _doctor(path, path.with_name("off.parquet"), "cell", _set(6, 25))
+
+
 BAD_TRACES = {
     "same trial twice": (_twice, "is the same trial as", "pass each trial once"),
+    "a cell off the grid": (_off_the_grid, "holds cell 25 at step 6, outside the grid of 25"),
     "keys unlike its path": (_misplaced, "holds strategy 'gpal' but its path says 'spiral'"),
     "missing": (_missing, "expected trace", "is missing", "rerun the trial"),
     "wrong schema": (_wrong_schema, "does not match the trace schema", "missing ['nll']", "rerun"),

@@ -33,6 +33,7 @@ from gpal.metrics import MIN_SETTLED, SurfaceFacts, metrics_table, trial_metrics
 from gpal.settings import sample_budget
 from gpal.storage import TraceError, read_metadata, read_surface, read_trace
 from gpal.surfaces import Surface
+from gpal.trace_checks import trace_problem
 from gpal.trace_schema import GPAL, KEY_COLUMNS
 
 
@@ -199,10 +200,11 @@ def build_database(
 ) -> None:
     """Validate every trace, compute metrics, and write the database atomically to ``out``.
 
-    Each trace's keys must match its path and appear once; with ``expected`` (strategy
-    -> surface -> the settings its trials there are run with: the budget may differ by
-    surface) every trace's settings must match, and its noise must match its surface
-    file's. Any mismatch is a :class:`TraceError` naming
+    Each trace must pass the trace checks (:func:`gpal.trace_checks.trace_problem`, what
+    `gpal check-traces` checks), its keys must match its path and appear once; with
+    ``expected`` (strategy -> surface -> the settings its trials there are run with: the
+    budget may differ by surface) every trace's settings must match, and its noise must
+    match its surface file's. Any mismatch is a :class:`TraceError` naming
     the file, and ``out`` is left as it was.
     """
     out = Path(out)
@@ -211,6 +213,9 @@ def build_database(
     trials, metric_rows, finals = [], [], []
     seen: dict[tuple, Path] = {}
     for path in map(Path, trace_paths):
+        problem = trace_problem(path)  # what `gpal check-traces` refuses, refused here too
+        if problem is not None:
+            raise TraceError(problem)
         trace = read_trace(path)  # raises TraceError naming the file
         meta = read_metadata(path)
         keys = trial_keys(path, trace)

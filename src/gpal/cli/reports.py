@@ -84,6 +84,9 @@ def cmd_report(args: argparse.Namespace) -> None:
     from gpal.readme_blocks import update_readme
     from gpal.report import write_report
 
+    out = Path(args.out)  # every output goes where an option says, or beside --out
+    args.csv = args.csv or str(out.with_suffix(".csv"))
+    args.headline = args.headline or str(out.with_name(f"{out.stem}_headline.txt"))
     if args.update_readme:
         update_readme(Path(args.update_readme), Path(args.headline), args.block)
         print(
@@ -187,8 +190,10 @@ def add_report(sub: Subcommands) -> None:
     report = sub.add_parser("report", help="the reproduction report (claims vs our results)")
     report.add_argument("--database", default="results/gpal.duckdb")
     report.add_argument("--out", default="results/reproduction.md")
-    report.add_argument("--csv", default="results/reproduction.csv")
-    report.add_argument("--headline", default="results/reproduction_headline.txt")
+    report.add_argument("--csv", help="the claims as CSV (default: beside --out, NAME.csv)")
+    report.add_argument(
+        "--headline", help="its headline lines (default: beside --out, NAME_headline.txt)"
+    )
     report.add_argument("--html", help="also write the report as a self-contained HTML page")
     report.add_argument(
         "--facts", help="also write the run's facts (fit mode, trials, commit, date) as JSON"
