@@ -249,8 +249,17 @@ def _off_the_grid(path: Path) -> Path:
     return _doctor(path, path.with_name("off.parquet"), "cell", _set(6, 25))
 
 
+def _another_map(path: Path) -> Path:
+    """The gpal trace as if run on another map of the same grid and settings: its truth
+    differs from the surface file's at one visited cell."""
+    return _doctor(
+        path, path.with_name("other_map.parquet"), "y_true", lambda v: v.__setitem__(4, v[4] + 0.5)
+    )
+
+
 BAD_TRACES = {
     "same trial twice": (_twice, "is the same trial as", "pass each trial once"),
+    "run on another map": (_another_map, "was run on another map than surface tiny", "step 4"),
     "a cell off the grid": (_off_the_grid, "holds cell 25 at step 6, outside the grid of 25"),
     "keys unlike its path": (_misplaced, "holds strategy 'gpal' but its path says 'spiral'"),
     "missing": (_missing, "expected trace", "is missing", "rerun the trial"),

@@ -210,6 +210,7 @@ def build_database(
     out = Path(out)
     surfaces, cells, facts = _surface_tables([Path(p) for p in surface_paths])
     noise = {row.surface: (row.noise_model, row.noise_variance) for row in surfaces.itertuples()}
+    truths = {name: group.truth.to_numpy() for name, group in cells.groupby("surface")}
     trials, metric_rows, finals = [], [], []
     seen: dict[tuple, Path] = {}
     for path in map(Path, trace_paths):
@@ -219,15 +220,16 @@ def build_database(
         trace = read_trace(path)  # raises TraceError naming the file
         meta = read_metadata(path)
         keys = trial_keys(path, trace)
+        name = str(keys["surface"])
+        if name not in facts:
+            raise TraceError(f"trace {path} is for surface {name!r}, which has no surface file")
+        check_truth(path, trace, name, truths[name])
         key = tuple(keys.values())
         if key in seen:
             raise TraceError(
                 f"trace {path} is the same trial as {seen[key]} ({keys}): pass each trial once"
             )
         seen[key] = path
-        name = str(keys["surface"])
-        if name not in facts:
-            raise TraceError(f"trace {path} is for surface {name!r}, which has no surface file")
         if expected is not None:
             strategy = str(keys["strategy"])
             if strategy not in expected:
@@ -257,6 +259,28 @@ def build_database(
         "build": build_row(),
     }
     write_verified(tables, [Path(p) for p in trace_paths], out)
+
+
+def check_truth(path: Path, trace: pd.DataFrame, surface: str, truth: np.ndarray) -> None:
+    """A trace's noiseless values must be its surface's at the cells it visited: a trace
+    run on another map (a crop centred elsewhere, another raster) with the same settings
+    is refused, one line naming the file, the first step that differs and the fix."""
+    cells = trace["cell"].to_numpy()
+    if cells.size and (cells.min() < 0 or cells.max() >= truth.size):
+        raise TraceError(
+            f"trace {path} holds cells outside {surface}'s {truth.size}: rerun its trial"
+        )
+    ours = truth[cells]
+    scale = max(float(np.nanmax(np.abs(truth))), 1.0)
+    differ = ~np.isclose(trace["y_true"].to_numpy(dtype=float), ours, rtol=0.0, atol=1e-9 * scale)
+    if differ.any():
+        k = int(np.flatnonzero(differ)[0])
+        raise TraceError(
+            f"trace {path} was run on another map than surface {surface}: its truth differs "
+            f"at {int(differ.sum())} of its {cells.size} cells (first at step {k}, cell "
+            f"{cells[k]}: {trace['y_true'].iloc[k]:.6g} against {ours[k]:.6g}); rerun its "
+            "trial on this surface or pass the surface it was run on"
+        )
 
 
 def build_row() -> pd.DataFrame:
