@@ -99,3 +99,19 @@ def test_a_verified_file_survives_its_deletion_and_a_corrupt_mirror(tmp_path: Pa
     obtain("a.tif", digest, dest, mirror=tmp_path / "no_such_mirror")
     assert dest.read_bytes() == published
     assert sorted(p.name for p in dest.parent.iterdir()) == ["a.tif"]
+
+
+def test_a_raw_file_changed_in_place_cannot_reach_its_verified_copy(tmp_path: Path) -> None:
+    """data/raw/X truncated in place: the kept copy is untouched (not a hard link of the
+    same bytes), and the next `obtain` restores the file from it, with no mirror."""
+    published = b"the published raster\n" * 100
+    digest = hashlib.sha256(published).hexdigest()
+    (tmp_path / "mirror").mkdir()
+    (tmp_path / "mirror" / "a.tif").write_bytes(published)
+    dest = tmp_path / "data" / "raw" / "a.tif"
+    obtain("a.tif", digest, dest, mirror=tmp_path / "mirror")
+    with open(dest, "r+b") as handle:  # in place: the same inode
+        handle.truncate(10)
+    (tmp_path / "mirror" / "a.tif").unlink()
+    obtain("a.tif", digest, dest, mirror=tmp_path / "mirror")
+    assert dest.read_bytes() == published

@@ -3,9 +3,10 @@
 The mirror is searched recursively by file name, so a copy of the upstream folder
 layout works as is. The file is written atomically to its
 destination only after its SHA-256 matches, so a bad download leaves nothing behind.
-Every verified file is also kept, hard-linked under its checksum, in a hidden folder
-beside its own (:func:`verified_store`), and that copy is used before any mirror: the
-checksum decides whether a file is there, not where it came from.
+Every verified file is also kept, copied under its checksum, in a hidden folder beside
+its own (:func:`verified_store`), and that copy is used, once its checksum is checked
+again, before any mirror: the checksum decides whether a file is there, not where it
+came from.
 """
 
 from __future__ import annotations
@@ -58,7 +59,9 @@ def verified_store(dest: Path) -> Path:
 
     Snakemake deletes a job's output before it reruns the job (a forced rerun, a changed
     rule), so without this copy a rerun from a corrupt, wrong or missing mirror would
-    lose a file that was already verified. A hard link costs no space.
+    lose a file that was already verified. It is a copy, not a hard link, so that a
+    write into ``data/raw/X`` in place (a truncation, an editor) cannot reach it; the raw
+    inputs are a few MB.
     """
     folder = Path(dest).parent
     return folder.with_name(f".{folder.name}.verified")
@@ -71,16 +74,17 @@ def kept_copy(dest: Path, sha256: str) -> Path | None:
 
 
 def keep_verified(dest: Path, sha256: str) -> None:
-    """Hard-link the verified file ``dest`` into :func:`verified_store` under its checksum.
+    """Copy the verified file ``dest`` into :func:`verified_store` under its checksum
+    (atomically, so a failed copy leaves no partial one).
 
-    Best effort: where the file system has no hard links the file is simply not kept
-    (it can still be obtained from the mirror or its URL).
+    Best effort: where the copy cannot be written the file is simply not kept (it can
+    still be obtained from the mirror or its URL).
     """
     kept = verified_store(dest) / sha256.lower()
     try:
         kept.parent.mkdir(exist_ok=True)
-        kept.unlink(missing_ok=True)
-        os.link(dest, kept)
+        with atomic_path(kept, suffix=".part") as tmp:
+            shutil.copyfile(dest, tmp)
     except OSError:
         pass
 
