@@ -125,6 +125,19 @@ def test_query_from_a_file_to_csv_and_parquet(database: Path, tmp_path: Path) ->
     assert pq.read_table(parquet).column("horizon").to_pylist() == ["2", "10"]
 
 
+def test_a_sql_file_that_is_not_utf8_is_one_line_with_the_fix(
+    database: Path, tmp_path: Path
+) -> None:
+    sql = tmp_path / "latin1.sql"
+    sql.write_bytes("SELECT 'Mondkrater Schöne' AS name;\n".encode("latin-1"))
+    result = run_gpal("query", "--database", str(database), "--file", str(sql), cwd=tmp_path)
+    assert result.returncode == 2
+    assert result.stderr.strip().splitlines() == [
+        f"gpal: error: SQL file {sql} is not UTF-8 text (byte 22): save it as UTF-8 "
+        "(e.g. iconv -t UTF-8) or pass the SQL inline"
+    ]
+
+
 @pytest.mark.parametrize(
     ("sql", "expected"),
     [

@@ -67,9 +67,14 @@ def cmd_query(args: argparse.Namespace) -> None:
         fail('give the SQL inline (gpal query "SELECT ...") or with --file FILE, not both')
     if args.file is not None:
         try:
-            text = Path(args.file).read_text()
+            text = Path(args.file).read_text(encoding="utf-8")
         except OSError as err:
             fail(f"cannot read SQL file {args.file} ({err.strerror}): pass an existing file")
+        except UnicodeDecodeError as err:
+            fail(
+                f"SQL file {args.file} is not UTF-8 text (byte {err.start}): save it as UTF-8 "
+                "(e.g. iconv -t UTF-8) or pass the SQL inline"
+            )
     else:
         text = args.sql
     fmt = args.format or (
