@@ -19,9 +19,8 @@ from pathlib import Path
 
 import duckdb
 
-from gpal.database_read import DatabaseError, database_error
-from gpal.database_write import STORAGE_VERSION
-from gpal.files import commit, temporary_name, write_error
+from gpal.database_read import DatabaseError
+from gpal.database_write import STORAGE_VERSION, database_file
 from gpal.trace_schema import GPAL, KEY_COLUMNS
 
 #: Views that read files outside the database, not copied.
@@ -88,11 +87,8 @@ def combine_databases(databases: Sequence[Path], out: Path) -> dict[str, int]:
     are refused (one line): the combined keys must stay unique."""
     if len(databases) < 2:
         raise DatabaseError("combine-db: give at least two --database files to stack")
-    tmp = temporary_name(out, ".tmp")
-    tmp.unlink()
-    wal = tmp.with_name(f"{tmp.name}.wal")
     aliases = [f"source{k}" for k in range(len(databases))]
-    try:
+    with database_file(out) as tmp:
         config = {"storage_compatibility_version": STORAGE_VERSION}
         with duckdb.connect(str(tmp), config=config) as con:
             selects: dict[str, list[str]] = {}
@@ -135,19 +131,11 @@ def combine_databases(databases: Sequence[Path], out: Path) -> dict[str, int]:
             con.execute("CHECKPOINT")
         with duckdb.connect(str(tmp), read_only=True) as con:
             written = _counts(con)
-        if written != counts or wal.exists():
+        if written != counts:
             raise DatabaseError(
                 f"combine-db: {out} holds {written} rows per table, not {counts}; check the "
                 "disk and rerun (the previous file is untouched)"
             )
-        commit(tmp, out)
-    except duckdb.Error as err:
-        raise database_error(out, err) from None
-    except OSError as err:
-        raise write_error(out, err) from None
-    finally:
-        tmp.unlink(missing_ok=True)
-        wal.unlink(missing_ok=True)
     return counts
 
 

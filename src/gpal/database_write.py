@@ -17,6 +17,8 @@ was.
 
 from __future__ import annotations
 
+import contextlib
+from collections.abc import Iterator
 from importlib import resources
 from pathlib import Path
 
@@ -49,14 +51,11 @@ def write_verified(tables: dict[str, pd.DataFrame | None], traces: list[Path], o
     compared with what was written, and only then is it fsynced and renamed. Any failure
     is a :class:`DatabaseError` (one line) and ``out`` stays as it was.
     """
-    tmp = temporary_name(out, ".tmp")
-    tmp.unlink()  # DuckDB refuses an empty file; the unique name is what was wanted
-    wal = tmp.with_name(f"{tmp.name}.wal")
     files = ", ".join(f"'{p.resolve().as_posix()}'" for p in traces)
     # the paths hold key=value folders; their keys come from the files, not from the path;
     # files of older trace schema versions lack the newer columns (union_by_name)
     source = f"read_parquet([{files}], hive_partitioning = false, union_by_name = true)"
-    try:
+    with database_file(out) as tmp:
         with duckdb.connect(
             str(tmp), config={"storage_compatibility_version": STORAGE_VERSION}
         ) as con:
@@ -78,11 +77,6 @@ def write_verified(tables: dict[str, pd.DataFrame | None], traces: list[Path], o
             con.execute(sql("followup.sql"))
             counts = _row_counts(con)
             con.execute("CHECKPOINT")
-        if wal.exists():
-            raise DatabaseError(
-                f"database {out}: DuckDB left its write-ahead log after the checkpoint; "
-                "check the disk and rerun"
-            )
         with duckdb.connect(str(tmp), read_only=True) as con:
             written = _row_counts(con)
             has_view = con.execute(
@@ -92,6 +86,25 @@ def write_verified(tables: dict[str, pd.DataFrame | None], traces: list[Path], o
             raise DatabaseError(
                 f"database {out}: the written file holds {written} rows per table, not "
                 f"{counts}; check the disk and rerun (the previous database is untouched)"
+            )
+
+
+@contextlib.contextmanager
+def database_file(out: Path) -> Iterator[Path]:
+    """The temporary DuckDB file a new ``out`` is written to: yielded for the caller to
+    write, checkpoint and check; renamed over ``out`` when the block ends without an
+    error, and removed, with its write-ahead log, whatever happens. A write-ahead log left
+    after the caller's checkpoint (DuckDB's silent failure on a full disk), or any DuckDB
+    or OS failure, is a one-line :class:`DatabaseError` and leaves ``out`` as it was."""
+    tmp = temporary_name(out, ".tmp")
+    tmp.unlink()  # DuckDB refuses an empty file; the unique name is what was wanted
+    wal = tmp.with_name(f"{tmp.name}.wal")
+    try:
+        yield tmp
+        if wal.exists():
+            raise DatabaseError(
+                f"database {out}: DuckDB left its write-ahead log after the checkpoint; "
+                "check the disk and rerun"
             )
         commit(tmp, out)
     except duckdb.Error as err:

@@ -35,7 +35,7 @@ from gpal.files import write_csv, write_text
 from gpal.followup_claims import FINDINGS, METRICS, POLICIES, SQUARED_STEP, label
 from gpal.horizons import horizon_key
 from gpal.pages import Part, markdown, render_html
-from gpal.reference.compare import side_by_side
+from gpal.reference.compare import comparison_parts, side_by_side, speed_parts
 
 
 def followup_results(con: duckdb.DuckDBPyConnection) -> Results:
@@ -180,22 +180,8 @@ def write_followup(
         parts += [Part("h2", f"Means per policy: {surface}"), Part("table", table)]
         if figures and surface in figures:
             parts.append(Part("img", os.path.relpath(figures[surface], Path(out_md).parent)))
-        if surface in compared:
-            parts += [
-                Part("h2", f"gpal and the authors' scripts: {surface}"),
-                Part("p", "Per policy and metric: median [interquartile range] (trials)."),
-                Part("table", compared[surface]),
-            ]
-    if speed is not None:
-        parts += [
-            Part("h2", "Speed: CPU seconds per sample"),
-            Part(
-                "p",
-                "The trial loop's CPU time over its samples, median over the trials of each "
-                "policy (trials in brackets), in the runs above (their machine and load).",
-            ),
-            Part("table", speed),
-        ]
+        parts += comparison_parts(surface, compared)
+    parts += speed_parts(speed)
     write_text(out_md, markdown(parts))
     if out_html is not None:
         write_text(out_html, render_html(parts, "Follow-up study", Path(out_md).parent))

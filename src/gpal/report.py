@@ -21,6 +21,7 @@ from gpal.database_read import connect_read_only
 from gpal.files import write_csv, write_text
 from gpal.pages import Part, markdown, render_html
 from gpal.paper_claims import DISTANCE, GPAL, RMSE, SAMPLES, SURFACE_TITLES
+from gpal.reference.compare import comparison_parts, speed_parts
 from gpal.reproduction import evaluate, run_facts, seed_results, truth_free
 
 LABELS = {"1": "NN", "3": "local", "global": "global"}
@@ -193,22 +194,8 @@ def write_report(
         parts += [Part("h2", title), Part("table", section)]
         if figures and surface != "all":
             parts.append(Part("img", f"figures/{surface}_learning_curves.png"))
-        if surface in compared:
-            parts += [
-                Part("h2", f"gpal and the authors' scripts: {surface}"),
-                Part("p", "Per policy and metric: median [interquartile range] (trials)."),
-                Part("table", compared[surface]),
-            ]
-    if speed is not None:
-        parts += [
-            Part("h2", "Speed: CPU seconds per sample"),
-            Part(
-                "p",
-                "The trial loop's CPU time over its samples, median over the trials of each "
-                "policy (trials in brackets), in the runs above (their machine and load).",
-            ),
-            Part("table", speed),
-        ]
+        parts += comparison_parts(surface, compared)
+    parts += speed_parts(speed)
     parts += [
         Part("h2", "Can model error converge without a true reference model?"),
         Part(

@@ -9,6 +9,7 @@ import pandas as pd
 
 from gpal.checks import Config, Results
 from gpal.horizons import horizon_key
+from gpal.pages import Part
 
 
 def ranked(configs: Iterable[Config], order: Sequence[Config]) -> list[Config]:
@@ -52,3 +53,30 @@ def side_by_side(
         ]
         tables[surface] = pd.DataFrame(rows)
     return tables
+
+
+def comparison_parts(surface: str, compared: dict[str, pd.DataFrame]) -> list[Part]:
+    """A report's side-by-side section for ``surface`` (none if the scripts did not run
+    it)."""
+    if surface not in compared:
+        return []
+    return [
+        Part("h2", f"gpal and the authors' scripts: {surface}"),
+        Part("p", "Per policy and metric: median [interquartile range] (trials)."),
+        Part("table", compared[surface]),
+    ]
+
+
+def speed_parts(speed: pd.DataFrame | None) -> list[Part]:
+    """A report's section of CPU seconds per sample of both implementations."""
+    if speed is None:
+        return []
+    return [
+        Part("h2", "Speed: CPU seconds per sample"),
+        Part(
+            "p",
+            "The trial loop's CPU time over its samples, median over the trials of each "
+            "policy (trials in brackets), in the runs above (their machine and load).",
+        ),
+        Part("table", speed),
+    ]
