@@ -40,7 +40,7 @@ def test_method_description_covers_every_departure() -> None:
     for section in ("## Surfaces", "### Lunar crop", "### Model and fitting", "### Strategies"):
         assert section in text
     assert "Settling rule" in text
-    for k in range(1, 21):
+    for k in range(1, 23):
         assert re.search(rf"^\| D{k} \|", text, re.M), f"D{k} missing from docs/algorithm.md"
 
 
