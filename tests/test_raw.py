@@ -16,6 +16,7 @@ import yaml
 from workflow_runs import REPO, copy_workflow, snakemake
 
 from gpal.raw import obtain, source_problem
+from gpal.surfaces import load_catalog
 
 UNREACHABLE = "http://127.0.0.1:9/{name}"  # the discard port: connection refused at once
 
@@ -73,7 +74,10 @@ def test_run_without_mirror_or_network_stops_at_the_first_raw_input(tmp_path: Pa
     assert result.returncode != 0
     assert "Traceback" not in result.stderr and "Error in rule" not in result.stderr
     last = [line for line in result.stderr.splitlines() if line.strip()][-1]
-    first = sorted(offline)[0]
+    # the raw files a lunar_3km run needs (the reference target's scripts are not among them)
+    lunar = load_catalog()["lunar_3km"]
+    needed = {lunar.raster_file, config["derived_dems"][lunar.dem_file]["source"]}
+    first = sorted(needed)[0]
     for needle in (f"raw file {first}", UNREACHABLE.format(name=first), "GPAL_RAW_MIRROR"):
         assert needle in last, last
     assert not (workdir / "data").exists() and not (workdir / "results").exists()

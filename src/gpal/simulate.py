@@ -12,6 +12,7 @@ the algorithm.
 
 from __future__ import annotations
 
+import copy
 import math
 import numbers
 import time
@@ -380,7 +381,10 @@ def run_trial(
                     y=observed[rover.cells],
                     posterior=posterior,
                     record=record,
-                    choose=lambda other: strategy.next_cell(rover.view(horizon, other)),
+                    # a copy of the strategy's generator: a hypothetical choice draws nothing
+                    choose=lambda other: strategy.next_cell(
+                        rover.view(horizon, other, copy.deepcopy(strategy_rng))
+                    ),
                 )
             )
         if progress is not None:
