@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pyarrow.parquet as pq
 import pytest
-from workflow_runs import copy_workflow, run_gpal, snakemake
+from workflow_runs import REPO, copy_workflow, run_gpal, snakemake
 
 from gpal.database import build_database
 from gpal.gp.schedule import FitSettings
@@ -173,3 +173,21 @@ def test_the_settings_schema_names_exactly_what_a_trial_takes() -> None:
     }
     assert set(schema["properties"]) == trial_fields
     assert set(schema["$defs"]["fit"]["properties"]) == {f.name for f in fields(FitSettings)}
+
+
+def test_a_number_yaml_reads_as_text_is_named_with_the_way_to_write_it() -> None:
+    """PyYAML (YAML 1.1) reads `1e-9` as the string '1e-9'; the config check says so and
+    how to write the number, instead of pointing at the schema."""
+    import yaml
+
+    from gpal.settings import SettingsError, check, config_schema
+
+    config = yaml.safe_load((REPO / "workflow" / "config.yaml").read_text())
+    config["trial"] |= yaml.safe_load("variance_stop: 1e-9")
+    assert config["trial"]["variance_stop"] == "1e-9"  # what YAML gives
+    with pytest.raises(SettingsError) as failure:
+        check(config, config_schema())
+    assert str(failure.value) == (
+        "config: trial.variance_stop: '1e-9' is text, not a number: YAML reads an exponent "
+        "without a decimal point as text, write 1.0e-9"
+    )

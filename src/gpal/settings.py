@@ -87,6 +87,12 @@ def error_line(error: jsonschema.ValidationError, prefix: str = "config") -> str
         under = f"under {where}" if where else "at the top level"
         return f"{prefix}: unknown key {unknown} {under}: allowed are {', '.join(allowed)}"
     wanted = error.validator_value if error.validator == "type" else None
+    types = set(wanted) if isinstance(wanted, list) else {wanted}
+    if isinstance(error.instance, str) and "number" in types and _exponent(error.instance):
+        return (
+            f"{prefix}: {where}: {error.instance!r} is text, not a number: YAML reads an "
+            f"exponent without a decimal point as text, write {_decimal(error.instance)}"
+        )
     if isinstance(error.instance, str) and wanted in ("integer", "number", "boolean"):
         return (
             f"{prefix}: {where}: {error.instance!r} is text, not {wanted}: values nested in "
@@ -96,6 +102,27 @@ def error_line(error: jsonschema.ValidationError, prefix: str = "config") -> str
     message = " ".join(error.message.split())
     schema = f"gpal/{CONFIG_SCHEMA_FILE.name}"
     return f"{prefix}: {where or 'top level'}: {message}: fix it (see {schema})"
+
+
+def _exponent(text: str) -> bool:
+    """Whether ``text`` is a number in exponent notation that YAML 1.1 (PyYAML) reads as a
+    string because its mantissa has no decimal point, e.g. '1e-9'."""
+    mantissa, e, _ = text.strip().lower().partition("e")
+    return bool(e) and "." not in mantissa and _is_float(text)
+
+
+def _is_float(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
+def _decimal(text: str) -> str:
+    """'1e-9' as YAML reads it as a number: '1.0e-9'."""
+    mantissa, _, exponent = text.strip().lower().partition("e")
+    return f"{mantissa}.0e{exponent}"
 
 
 def non_finite(value: object, where: str = "") -> str | None:
