@@ -15,7 +15,7 @@ import pytest
 import yaml
 from workflow_runs import REPO, copy_workflow, snakemake
 
-from gpal.raw import obtain, source_problem
+from gpal.raw import RawInputError, obtain, source_problem
 from gpal.surfaces import load_catalog
 
 UNREACHABLE = "http://127.0.0.1:9/{name}"  # the discard port: connection refused at once
@@ -119,3 +119,34 @@ def test_a_raw_file_changed_in_place_cannot_reach_its_verified_copy(tmp_path: Pa
     (tmp_path / "mirror" / "a.tif").unlink()
     obtain("a.tif", digest, dest, mirror=tmp_path / "mirror")
     assert dest.read_bytes() == published
+
+
+def test_an_unreadable_mirror_file_is_named_not_the_destination(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A mirror copy the process cannot read (mode 000 for a user; opening it is made to
+    fail here, since root reads any file): one line naming that file and the fix (it used
+    to read as 'make data/raw writable'), nothing written."""
+    import builtins
+    import errno
+
+    mirror_file = tmp_path / "mirror" / "a.tif"
+    mirror_file.parent.mkdir()
+    mirror_file.write_bytes(b"x")
+    real_open = builtins.open
+
+    def refusing_open(file, *args, **kwargs):
+        if Path(file) == mirror_file:
+            raise PermissionError(errno.EACCES, "Permission denied", str(file))
+        return real_open(file, *args, **kwargs)
+
+    monkeypatch.setattr(builtins, "open", refusing_open)
+    dest = tmp_path / "data" / "raw" / "a.tif"
+    with pytest.raises(RawInputError) as failure:
+        obtain("a.tif", "0" * 64, dest, mirror=tmp_path / "mirror")
+    message = str(failure.value)
+    assert message == (
+        f"raw file {mirror_file} cannot be read (Permission denied): make it readable or "
+        "remove it from the mirror"
+    )
+    assert not dest.exists() and list(dest.parent.iterdir()) == []

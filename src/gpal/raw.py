@@ -89,6 +89,21 @@ def keep_verified(dest: Path, sha256: str) -> None:
         pass
 
 
+def _copy_from(source: Path, tmp: Path) -> None:
+    """Copy the mirror's (or the kept) file ``source`` to ``tmp``; a source that cannot be
+    read is a :class:`RawInputError` naming it (not a write error of the destination)."""
+    try:
+        reader = open(source, "rb")  # noqa: SIM115 - closed below, errors told apart
+    except OSError as err:
+        reason = err.strerror or str(err)
+        raise RawInputError(
+            f"raw file {source} cannot be read ({reason}): make it readable or remove it "
+            "from the mirror"
+        ) from None
+    with reader, open(tmp, "wb") as out:
+        shutil.copyfileobj(reader, out, CHUNK)
+
+
 def _download(url: str, dest: Path, timeout: float) -> None:
     try:
         with urllib.request.urlopen(url, timeout=timeout) as response, open(dest, "wb") as out:
@@ -160,7 +175,7 @@ def obtain(
         )
     with atomic_path(dest, suffix=".part") as tmp:  # a failure leaves dest as it was
         if source is not None:
-            shutil.copyfile(source, tmp)
+            _copy_from(source, tmp)
             origin = str(source)
         else:
             assert url is not None
