@@ -712,7 +712,7 @@ def test_the_readmes_random_walk_meets_the_contract_and_follows_the_seed(
 FAULTY_PLUGIN = """
 import numpy as np
 
-from gpal.strategies import StepView, register
+from gpal.strategies import JumpToTarget, StepView, register
 
 
 class Faulty:
@@ -752,6 +752,12 @@ class Negative(Faulty):
 class Float(Faulty):
     def next_cell(self, view: StepView):
         return 3.0
+
+
+@register("faulty_nan_scores", horizons=("1",))
+class NanScores(JumpToTarget):
+    def score(self, view: StepView, cells):
+        return np.full(cells.size, np.nan)
 """
 
 
@@ -763,6 +769,7 @@ class Float(Faulty):
         ("faulty_outside", r"at step 0 returned cell 49, outside the grid's cells 0\.\.48"),
         ("faulty_negative", r"at step 0 returned cell -1, outside the grid's cells"),
         ("faulty_float", r"at step 0 returned 3\.0 \(float\), not a cell index"),
+        ("faulty_nan_scores", r"raised StrategyError: score returned NaN for \d+ of \d+ cells"),
     ],
 )
 def test_a_plugin_that_breaks_the_rules_is_named_in_one_line(

@@ -17,7 +17,7 @@ from typing import ClassVar
 import numpy as np
 
 from gpal.grid import Grid
-from gpal.strategies.base import Horizon, StepView
+from gpal.strategies.base import Horizon, StepView, StrategyError
 
 
 class SciencePolicy:
@@ -46,7 +46,18 @@ class SciencePolicy:
         cells = np.sort(view.unvisited(view.within_horizon()))
         if cells.size == 0:
             return None
-        return int(cells[int(np.argmax(self.score(view, cells)))])
+        scores = np.asarray(self.score(view, cells), dtype=float)
+        if scores.shape != cells.shape:
+            raise StrategyError(
+                f"score returned {scores.size} values for {cells.size} cells: return one "
+                "score per cell"
+            )
+        if np.isnan(scores).any():  # argmax would take the first NaN: cell order, not science
+            raise StrategyError(
+                f"score returned NaN for {int(np.isnan(scores).sum())} of {cells.size} cells: "
+                "return a number for every cell (-inf for one never to choose)"
+            )
+        return int(cells[int(np.argmax(scores))])
 
     def next_cell(self, view: StepView) -> int | None:
         return self.move(view, self.target(view))
