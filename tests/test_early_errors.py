@@ -177,7 +177,7 @@ def test_the_settings_schema_names_exactly_what_a_trial_takes() -> None:
 
 def test_a_number_yaml_reads_as_text_is_named_with_the_way_to_write_it() -> None:
     """PyYAML (YAML 1.1) reads `1e-9` as the string '1e-9'; the config check says so and
-    how to write the number, instead of pointing at the schema."""
+    how to write the number."""
     import yaml
 
     from gpal.settings import SettingsError, check, config_schema

@@ -125,8 +125,8 @@ def test_an_unreadable_mirror_file_is_named_not_the_destination(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     """A mirror copy the process cannot read (mode 000 for a user; opening it is made to
-    fail here, since root reads any file): one line naming that file and the fix (it used
-    to read as 'make data/raw writable'), nothing written."""
+    fail here, since root reads any file): one line naming that file, not the
+    destination, and the fix; nothing written."""
     import builtins
     import errno
 

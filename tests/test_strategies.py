@@ -811,18 +811,18 @@ def workflow_plugins(root: Path = REPO) -> list[Path]:
     return sorted(files)
 
 
-@pytest.mark.parametrize("path", workflow_plugins() or [pytest.param(None, id="no-plugin-files")])
+@pytest.mark.parametrize(
+    "path",
+    workflow_plugins()
+    or [pytest.param(None, marks=pytest.mark.skip(reason="the workflow has no plugin file"))],
+)
 def test_every_plugin_file_of_the_workflow_meets_the_contract(
-    path: Path | None, make_surface: Callable[..., Surface], cheap_fit: FitSettings,
-    tmp_path: Path,
-) -> None:  # fmt: skip
+    path: Path, make_surface: Callable[..., Surface], cheap_fit: FitSettings, tmp_path: Path
+) -> None:
     """The contract on every strategy of every plugin file the workflow has, at each
-    horizon it declares (none today: the case says so and checks nothing else)."""
+    horizon it declares (skipped while it has none)."""
     from gpal.strategies.plugins import unload_plugin
 
-    if path is None:
-        assert not workflow_plugins()
-        return
     try:
         names = load_plugin(path)
         assert names, f"{path} registers no strategy"

@@ -36,6 +36,7 @@ from gpal.followup_claims import FINDINGS, METRICS, POLICIES, SQUARED_STEP, labe
 from gpal.horizons import horizon_key
 from gpal.pages import Part, markdown, render_html
 from gpal.reference.compare import comparison_parts, side_by_side, speed_parts
+from gpal.reference.speed import cpu_per_sample, speed_table
 
 
 def followup_results(con: duckdb.DuckDBPyConnection) -> Results:
@@ -152,12 +153,9 @@ def write_followup(
         results = followup_results(con)
         tables = mean_tables(con)
         n_trials = int(con.execute("SELECT count(*) FROM followup_metrics").fetchone()[0])  # type: ignore[index]
+        ours = cpu_per_sample(con) if reference is not None else None
     authors, speed = None, None
     if reference is not None:
-        from gpal.reference.speed import cpu_per_sample, speed_table
-
-        with connect_read_only(database) as con:
-            ours = cpu_per_sample(con)
         with connect_read_only(reference) as con:
             authors = followup_results(con)
             speed = speed_table(ours, cpu_per_sample(con), label, POLICIES)

@@ -47,10 +47,13 @@ WRITING = frozenset(
 )
 #: Words in an option's name that mark it as one that writes a file or loads code (e.g.
 #: ``profiling_output``, ``log_query_path``, ``allow_unsigned_extensions``): a SET or
-#: PRAGMA of such an option is refused, any other setting only changes this session.
+#: PRAGMA of such an option is refused; any other setting lasts only as long as the
+#: query's own read-only connection.
 WRITING_OPTION = re.compile(r"profil|log|output|path|directory|extension|external|secret", re.I)
+#: The scope keywords DuckDB's SET and RESET accept before the option's name.
+SET_SCOPES = ("GLOBAL", "SESSION", "LOCAL")
 #: The option a SET, RESET or PRAGMA statement names (its first word after the scope).
-OPTION = re.compile(r"^\s*(?:SET|RESET|PRAGMA)\s+(?:(?:GLOBAL|SESSION|LOCAL)\s+)?(\w+)", re.I)
+OPTION = re.compile(rf"^\s*(?:SET|RESET|PRAGMA)\s+(?:(?:{'|'.join(SET_SCOPES)})\s+)?(\w+)", re.I)
 
 
 def writing_statement(text: str) -> str | None:

@@ -21,8 +21,9 @@ from gpal.database_read import connect_read_only
 from gpal.files import write_csv, write_text
 from gpal.pages import Part, markdown, render_html
 from gpal.paper_claims import DISTANCE, GPAL, RMSE, SAMPLES, SURFACE_TITLES
-from gpal.reference.compare import comparison_parts, speed_parts
-from gpal.reproduction import evaluate, run_facts, seed_results, truth_free
+from gpal.reference.compare import comparison_parts, side_by_side, speed_parts
+from gpal.reference.speed import cpu_per_sample, speed_table
+from gpal.reproduction import crop_facts, evaluate, run_facts, seed_results, truth_free
 
 LABELS = {"1": "NN", "3": "local", "global": "global"}
 
@@ -146,22 +147,18 @@ def write_report(
 
     with connect_read_only(database) as con:
         results = seed_results(con, label)
+        crops = crop_facts(con)
+        loo = truth_free(con)
         trials = con.execute("SELECT surface, fit_mode FROM trials").df()
         facts = run_facts(con)
+        ours = cpu_per_sample(con) if reference is not None else None
     authors, compared, speed = None, {}, None
     if reference is not None:
-        from gpal.reference.compare import side_by_side
-        from gpal.reference.speed import cpu_per_sample, speed_table
-
-        with connect_read_only(database) as con:
-            ours = cpu_per_sample(con)
         with connect_read_only(reference) as con:
             authors = seed_results(con, label)
             speed = speed_table(ours, cpu_per_sample(con), label, GPAL)
         compared = side_by_side(results, authors, (SAMPLES, DISTANCE, RMSE), label, GPAL)
-    with connect_read_only(database) as con:
-        claims = evaluate(con, label, authors)
-        loo = truth_free(con)
+    claims = evaluate(results, crops, authors)
     n_trials = len(trials)
     modes = ", ".join(map(str, trials.fit_mode.drop_duplicates()))
     run_surfaces = set(trials.surface)

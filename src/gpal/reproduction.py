@@ -12,7 +12,7 @@ our seeds.
 from __future__ import annotations
 
 import itertools
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from functools import partial
 
 import duckdb
@@ -114,18 +114,15 @@ REFERENCE_CLAIM_COLUMNS = [*CLAIM_COLUMNS[:4], "authors", *CLAIM_COLUMNS[4:]]
 
 
 def evaluate(
-    con: duckdb.DuckDBPyConnection,
-    label: Callable[[Config], str],
-    authors: Results | None = None,
+    results: Results, facts: Mapping[str, str], authors: Results | None = None
 ) -> pd.DataFrame:
-    """One row per claim whose surface is in the database: claim, paper, ours, verdict,
-    and for a claim not reproduced its cause and the computed figure behind it (the
-    text names a configuration by ``label``). With ``authors`` (the reference run's
-    trials, :func:`seed_results` of its database) each claim also gets the authors'
-    scripts' value and the reference causes decide first whose miss it is."""
-    results = seed_results(con, label)
+    """One row per claim whose surface is in ``results`` (:func:`seed_results` of a
+    database, with :func:`crop_facts` of it in ``facts``): claim, paper, ours, verdict,
+    and for a claim not reproduced its cause and the computed figure behind it. With
+    ``authors`` (the reference run's trials, :func:`seed_results` of its database) each
+    claim also gets the authors' scripts' value and the reference causes decide first
+    whose miss it is."""
     definitions = script_definitions()
-    facts = crop_facts(con)
     rows = []
     for claim in CLAIMS:
         if claim.surface != "all" and not results.has(claim.surface):
