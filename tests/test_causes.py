@@ -23,7 +23,7 @@ from gpal.causes import (
     find_cause,
     of_summaries,
 )
-from gpal.checks import NOT, Claim, Design, Results, explain, in_range, lowest
+from gpal.checks import NOT, Claim, Design, Results, explain, in_range, lowest, reference_line
 from gpal.database import build_database
 from gpal.reproduction import script_definitions
 from gpal.simulate import TrialConfig, run_trial
@@ -120,6 +120,21 @@ def test_a_comparison_lost_within_the_spread_has_cause_spread() -> None:
     assert claim.check(r).verdict == NOT  # median 3.5 vs 3.0
     cause = explain(claim, r, [])
     assert cause.kind == SPREAD and "minus the lowest rival median" in cause.evidence
+
+
+def test_the_reference_line_counts_a_definition_miss_only_where_the_scripts_ran() -> None:
+    """A *definition* cause on a claim the scripts were not run on is an unchecked one,
+    not one both implementations reproduce under the scripts' definitions."""
+    missed = pd.DataFrame(
+        {
+            "cause": ["reference", DEFINITION, DEFINITION, "gpal differs", UNEXPLAINED],
+            "authors": ["1.0 (not)", "2.0 (reproduced)", "not run", "3.0 (reproduced)", "not run"],
+        }
+    )
+    line = reference_line(missed, 12)
+    assert "run here (12 trials), miss 1 of the 5 as gpal does" in line
+    assert "both reproduce 1 under the scripts' definitions" in line
+    assert "gpal alone misses 1" in line and "; 2 compare configurations" in line
 
 
 def test_script_definitions_cover_every_combination_simplest_first() -> None:

@@ -85,6 +85,21 @@ def test_the_authors_scripts_decide_whose_miss_it_is() -> None:
     assert "on gpal's trials: design" in theirs.evidence  # D15 explains gpal's miss
 
 
+def test_a_miss_both_implementations_reproduce_under_one_definition_is_definition() -> None:
+    """gpal misses under its own definitions and holds under the squared steps (D4); the
+    scripts hold only under D4 too: the same definition explains both, so it is not
+    *gpal differs* (which would compare their D4 with our Euclidean steps)."""
+    from gpal.causes import GPAL_DIFFERS
+
+    claim = next(c for c in FINDINGS if c.text == "best d_c: 2 dx")
+    ours = _results({ONE: {"d_c": 0.5}, TWO: {"d_c_sq": 0.2}})
+    row = evaluate(ours, _results({ONE: {"d_c": 0.5}, TWO: {"d_c_sq": 0.2}}))
+    row = row.set_index("finding").loc[claim.text]
+    assert claim.check(ours).verdict == NOT
+    assert row.cause == DEFINITION != GPAL_DIFFERS
+    assert row.evidence.startswith("both implementations reproduce it under D4")
+
+
 def test_a_finding_whose_rivals_the_scripts_did_not_run_is_not_checked_on_theirs() -> None:
     """Best d_c among every policy, on scripts' trials lacking the 1 dx policy that wins
     on gpal's: their cell says so instead of a verdict over fewer rivals; a finding

@@ -7,6 +7,8 @@ first and say whose miss it is:
 
 * ``reference``: the authors' scripts, run here under the same design, miss the claim as
   gpal does: the paper is not supported by its own code;
+* ``definition`` (compared like with like): the scripts reproduce the claim only under
+  one of their own definitions, and gpal's trials reproduce it under that same one;
 * ``gpal differs``: the scripts reproduce the claim and gpal does not; the evidence then
   adds what the causes below found, and the difference is traced in docs/reference.md.
 

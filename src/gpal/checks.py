@@ -29,6 +29,7 @@ import numpy as np
 import pandas as pd
 
 from gpal.causes import (
+    DEFINITION,
     GPAL_DIFFERS,
     REFERENCE,
     Cause,
@@ -411,9 +412,21 @@ NEEDS_OTHERS = Outcome(
 )
 
 
+@dataclass(frozen=True)
+class AuthorsOutcome:
+    """The claim's check on the authors' trials (``outcome``) and, where it holds there
+    only under one of the scripts' own definitions (``definition``, its label), the
+    check on gpal's trials under that same definition (``gpal_alike``): whose miss a
+    claim is then compares the two implementations like with like."""
+
+    outcome: Outcome
+    definition: str = ""
+    gpal_alike: Outcome | None = None
+
+
 def authors_outcome(
     claim: Claim, authors: Results, gpal: Results, definitions: Definitions
-) -> Outcome:
+) -> AuthorsOutcome:
     """The claim's check on the authors' trials, under our definitions and, where that
     misses, under each of the scripts' own (``definitions``): a miss of the scripts is
     only called one when no definition reproduces the claim on their trials. A claim
@@ -421,67 +434,86 @@ def authors_outcome(
     (a comparison with the science-blind paths, a conclusion over surfaces they have no
     twin of) is not checked on theirs (:data:`NEEDS_OTHERS`)."""
     if claim.check(gpal.restricted_to(authors)) != claim.check(gpal):
-        return NEEDS_OTHERS
+        return AuthorsOutcome(NEEDS_OTHERS)
     first = claim.check(authors)
     if first.verdict in (REPRODUCED, NOT_RUN):
-        return first
+        return AuthorsOutcome(first)
     for definition, columns in definitions:
         again = claim.check(authors.redefined(columns))
         if again.verdict == REPRODUCED:
-            return Outcome(again.ours, again.verdict, f"under {definition}: {again.reason}")
+            reason = f"under {definition}: {again.reason}"
+            alike = claim.check(gpal.redefined(columns))
+            return AuthorsOutcome(Outcome(again.ours, again.verdict, reason), definition, alike)
     tried = ", ".join(definition for definition, _ in definitions)
-    return Outcome(first.ours, first.verdict, f"{first.reason}; missed under {tried} too")
+    return AuthorsOutcome(
+        Outcome(first.ours, first.verdict, f"{first.reason}; missed under {tried} too")
+    )
 
 
 def reference_line(missed: pd.DataFrame, authors_trials: int) -> str:
     """The headline's line on whose misses they are: of the claims not reproduced
-    (``missed``, with their causes), how many the authors' scripts, run here on
-    ``authors_trials`` trials, miss too, how many gpal alone, and how many their runs
-    could not check."""
+    (``missed``, with their causes and authors' cells), how many the authors' scripts,
+    run here on ``authors_trials`` trials, miss too, how many both implementations
+    reproduce under the scripts' definitions, how many gpal alone misses, and how many
+    their runs could not check."""
+    ran = missed.authors != "not run"
     shared = int((missed.cause == REFERENCE).sum())
     differs = int((missed.cause == GPAL_DIFFERS).sum())
-    unchecked = len(missed) - shared - differs
+    alike = int((ran & (missed.cause == DEFINITION)).sum())
     return (
         f"The authors' own scripts, run here ({authors_trials} trials), miss {shared} of the "
-        f"{len(missed)} as gpal does; gpal alone misses {differs} (traced in "
-        f"docs/reference.md); {unchecked} compare configurations or surfaces the scripts "
-        "were not run on."
+        f"{len(missed)} as gpal does; both reproduce {alike} under the scripts' definitions; "
+        f"gpal alone misses {differs} (traced in docs/reference.md); {int((~ran).sum())} "
+        "compare configurations or surfaces the scripts were not run on."
     )
 
 
-def authors_cell(authors: Outcome | None) -> str:
+def authors_cell(authors: AuthorsOutcome | None) -> str:
     """The *authors' scripts* column: the same check on the reference run's trials."""
-    if authors is None or authors.verdict == NOT_RUN:
+    if authors is None or authors.outcome.verdict == NOT_RUN:
         return "not run"
-    return f"{authors.ours} ({authors.verdict})"
+    return f"{authors.outcome.ours} ({authors.outcome.verdict})"
+
+
+def _whose_miss(
+    explain_miss: Callable[[], Cause], authors: AuthorsOutcome | None
+) -> tuple[str, str]:
+    """The cause and evidence of a claim gpal misses (see :func:`verdict_row`)."""
+    if authors is None or authors.outcome.verdict == NOT_RUN:
+        found = explain_miss()
+        return found.kind, found.evidence
+    theirs, alike = authors.outcome, authors.gpal_alike
+    if theirs.verdict in (PARTLY, NOT):
+        reason = f"; {theirs.reason}" if theirs.reason else ""
+        return (
+            REFERENCE,
+            f"the authors' scripts, run here, miss it too: {authors_cell(authors)}{reason}",
+        )
+    if alike is not None and alike.verdict == REPRODUCED:
+        return DEFINITION, (
+            f"both implementations reproduce it under {authors.definition}: "
+            f"gpal {alike.ours}, the authors' scripts {theirs.ours}"
+        )
+    found = explain_miss()
+    return GPAL_DIFFERS, (
+        f"the authors' scripts reproduce it ({authors_cell(authors)}); "
+        f"on gpal's trials: {found.kind}, {found.evidence}"
+    )
 
 
 def verdict_row(
-    outcome: Outcome, explain_miss: Callable[[], Cause], authors: Outcome | None = None
+    outcome: Outcome, explain_miss: Callable[[], Cause], authors: AuthorsOutcome | None = None
 ) -> dict[str, str]:
     """A checked claim's table cells: ours, the authors' scripts' (``authors``: the same
     check on their trials, None where they were not run), verdict and reason, and for a
     claim not reproduced the cause and evidence. Where the scripts were run, they decide
-    first whose miss it is (:data:`gpal.causes.REFERENCE_CAUSES`); otherwise, or after
-    that, ``explain_miss`` finds the cause on gpal's results."""
+    first whose miss it is (:data:`gpal.causes.REFERENCE_CAUSES`): they miss it too
+    (*reference*), or both reproduce it under the same one of the scripts' definitions
+    (*definition*), or they reproduce it and gpal does not (*gpal differs*); otherwise,
+    or after that, ``explain_miss`` finds the cause on gpal's results."""
     cause, evidence = "", ""
-    ran = authors is not None and authors.verdict != NOT_RUN
     if outcome.verdict in (PARTLY, NOT):
-        if ran and authors.verdict in (PARTLY, NOT):  # type: ignore[union-attr]
-            cause = REFERENCE
-            evidence = (
-                f"the authors' scripts, run here, miss it too: {authors_cell(authors)}"
-                f"{'; ' + authors.reason if authors.reason else ''}"  # type: ignore[union-attr]
-            )
-        else:
-            found = explain_miss()
-            cause, evidence = found.kind, found.evidence
-            if ran:
-                cause = GPAL_DIFFERS
-                evidence = (
-                    f"the authors' scripts reproduce it ({authors_cell(authors)}); "
-                    f"on gpal's trials: {found.kind}, {found.evidence}"
-                )
+        cause, evidence = _whose_miss(explain_miss, authors)
     return {
         "ours": outcome.ours,
         "authors": authors_cell(authors),

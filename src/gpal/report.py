@@ -122,7 +122,8 @@ REFERENCE_TEXT = (
     "misses, under each of the scripts' own; *not run* where the claim compares "
     "configurations or surfaces the script was not run on. Where it was run, it decides "
     "first whose miss it is: *reference*, the scripts miss the claim too (the paper is not "
-    "supported by its own code); *gpal differs*, the scripts reproduce it and gpal does not."
+    "supported by its own code); *definition*, both reproduce it under the same one of the "
+    "scripts' definitions; *gpal differs*, the scripts reproduce it and gpal does not."
 )
 
 
