@@ -122,19 +122,74 @@ def test_a_comparison_lost_within_the_spread_has_cause_spread() -> None:
     assert cause.kind == SPREAD and "minus the lowest rival median" in cause.evidence
 
 
+def test_lowest_counts_a_tie_in_the_last_bits_as_a_tie() -> None:
+    """One path's distance summed in another order differs by 2e-16 (the scripts' NN and
+    local, one policy): that is not "lower", while a real difference still is."""
+    base = _trials(converged=[True] * 3, distance_to_converge=[1.54, 1.81, 2.45])
+    same = base.trials.assign(strategy="b", distance_to_converge=[1.54, 1.8100000000000003, 2.45])
+    check = lowest("s", ("a", "1"), "distance_to_converge", [("b", "1")])
+    tie = check(Results(pd.concat([base.trials, same])))
+    assert tie.verdict == NOT and "not lower than b 1" in tie.reason
+    longer = same.assign(distance_to_converge=[1.54, 1.82, 2.45])
+    assert check(Results(pd.concat([base.trials, longer]))).verdict == "reproduced"
+
+
+def test_a_miss_gpal_meets_with_the_scripts_choice_is_a_departure() -> None:
+    """The scripts reproduce a claim and gpal does not; re-checked on the trials of gpal's
+    run with the scripts' choice (here: another configuration's trials stand in), it holds
+    (*departure*) or still misses (*gpal differs*, the re-check in its evidence)."""
+    from gpal.checks import Choice, authors_outcome, verdict_row
+    from gpal.reproduction import with_choice
+
+    def swap(gpal: Results, choices: Results) -> Results:
+        return Results(choices.trials.assign(strategy="a"))
+
+    ours = _trials(converged=[True] * 3, samples_to_converge=[80.0, 90, 100])
+    theirs = _trials(converged=[True] * 3, samples_to_converge=[40.0, 45, 50])
+    claim = Claim(
+        "s",
+        "a needs 30-60",
+        "30-60",
+        in_range("s", ("a", "1"), "samples_to_converge", 30, 60),
+        choice=Choice("D99 (the scripts' choice)", swap),
+    )
+    cases = {"departure": [40.0, 50, 55], "gpal differs": [70.0, 75, 80]}
+    for cause, chosen in cases.items():
+        choices = _trials(converged=[True] * 3, samples_to_converge=chosen)
+        authors = with_choice(claim, authors_outcome(claim, theirs, ours, []), ours, choices, {})
+        row = verdict_row(claim.check(ours), lambda: explain(claim, ours, []), authors)
+        assert row["cause"] == cause
+        assert "with the scripts' choice, D99 (the scripts' choice): gpal" in row["evidence"]
+
+
 def test_the_reference_line_counts_a_definition_miss_only_where_the_scripts_ran() -> None:
     """A *definition* cause on a claim the scripts were not run on is an unchecked one,
     not one both implementations reproduce under the scripts' definitions."""
     missed = pd.DataFrame(
         {
-            "cause": ["reference", DEFINITION, DEFINITION, "gpal differs", UNEXPLAINED],
-            "authors": ["1.0 (not)", "2.0 (reproduced)", "not run", "3.0 (reproduced)", "not run"],
+            "cause": [
+                "reference",
+                DEFINITION,
+                DEFINITION,
+                "departure",
+                "gpal differs",
+                UNEXPLAINED,
+            ],
+            "authors": [
+                "1 (not)",
+                "2 (reproduced)",
+                "not run",
+                "3 (reproduced)",
+                "4 (reproduced)",
+                "not run",
+            ],
         }
     )
     line = reference_line(missed, 12)
-    assert "run here (12 trials), miss 1 of the 5 as gpal does" in line
+    assert "run here (12 trials), miss 1 of the 6 as gpal does" in line
     assert "both reproduce 1 under the scripts' definitions" in line
-    assert "gpal alone misses 1" in line and "; 2 compare configurations" in line
+    assert "gpal alone misses 2: 1 documented departures" in line and ", 1 open" in line
+    assert "; 2 compare configurations" in line
 
 
 def test_script_definitions_cover_every_combination_simplest_first() -> None:

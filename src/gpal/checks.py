@@ -30,6 +30,7 @@ import pandas as pd
 
 from gpal.causes import (
     DEFINITION,
+    DEPARTURE,
     GPAL_DIFFERS,
     REFERENCE,
     Cause,
@@ -258,6 +259,17 @@ def _rival_samples(
     return [s for s in samples if s.size]
 
 
+#: Two medians this close (relative) are one value: the same path summed in another
+#: order differs in its last bits (the scripts' NN and local policies are one policy, D7,
+#: and their medians differ by 2e-16), and rounding must not rank them.
+TIE_RTOL = 1e-9
+
+
+def below(value: float, other: float) -> bool:
+    """``value`` is lower than ``other`` by more than rounding (:data:`TIE_RTOL`)."""
+    return value < other and not np.isclose(value, other, rtol=TIE_RTOL, atol=0.0)
+
+
 def lowest(
     surface: str, target: Config, column: str, rivals: Sequence[Config], compat: str | None = None
 ) -> Check:
@@ -274,8 +286,8 @@ def lowest(
         others = {c: v for c, v in others.items() if np.isfinite(v)}
         if not np.isfinite(mine):
             return Outcome(f"{r.label(target)}: none converged", NOT, "no value to compare")
-        hits = [mine < v for v in others.values()]
-        beaten_by = [r.label(c) for c, v in others.items() if v <= mine]
+        hits = [below(mine, v) for v in others.values()]
+        beaten_by = [r.label(c) for c, v in others.items() if not below(mine, v)]
         ours = f"{r.label(target)} median {mine:.3g}; best rival " + (
             f"{min(others.values()):.3g}" if others else "none"
         )
@@ -285,7 +297,7 @@ def lowest(
         if compat:
             alt = r.median(surface, target, compat)
             alt_others = [r.median(surface, c, compat) for c in others]
-            wins = sum(alt < v for v in alt_others if np.isfinite(v))
+            wins = sum(below(alt, v) for v in alt_others if np.isfinite(v))
             reason += f"; scripts' definitions: lower than {wins} of {len(alt_others)}"
         return Outcome(ours, share_verdict(hits), reason)
 
@@ -363,15 +375,28 @@ class Design:
 
 
 @dataclass(frozen=True)
+class Choice:
+    """The authors' scripts' choices on a claim gpal alone misses: the documented
+    departures it switches to the scripts' side (``label``) and the trials the claim is
+    re-checked on, ``trials(gpal, choices)`` from gpal's study and gpal's run with those
+    choices (None when a trial it needs is not there)."""
+
+    label: str
+    trials: Callable[[Results, Results], Results | None]
+
+
+@dataclass(frozen=True)
 class Claim:
-    """One checkable statement of a paper, how to check it, and the documented design
-    differences that may explain a miss."""
+    """One checkable statement of a paper, how to check it, the documented design
+    differences that may explain a miss, and the scripts' choices it is re-checked with
+    where only the scripts reproduce it."""
 
     surface: str
     text: str  # the paper's wording
     paper: str  # the paper's value or range, as quoted
     check: Check
     designs: tuple[Design, ...] = ()
+    choice: Choice | None = None
 
 
 Definitions = Sequence[tuple[str, Mapping[str, str]]]
@@ -422,6 +447,9 @@ class AuthorsOutcome:
     outcome: Outcome
     definition: str = ""
     gpal_alike: Outcome | None = None
+    #: The check on gpal's trials with the scripts' choices (:mod:`gpal.reference.choices`):
+    #: the departures switched, and the outcome.
+    choice: tuple[str, Outcome] | None = None
 
 
 def authors_outcome(
@@ -454,17 +482,19 @@ def reference_line(missed: pd.DataFrame, authors_trials: int) -> str:
     """The headline's line on whose misses they are: of the claims not reproduced
     (``missed``, with their causes and authors' cells), how many the authors' scripts,
     run here on ``authors_trials`` trials, miss too, how many both implementations
-    reproduce under the scripts' definitions, how many gpal alone misses, and how many
-    their runs could not check."""
+    reproduce under the scripts' definitions, how many gpal alone misses (shown to be
+    documented departures, or open), and how many their runs could not check."""
     ran = missed.authors != "not run"
     shared = int((missed.cause == REFERENCE).sum())
-    differs = int((missed.cause == GPAL_DIFFERS).sum())
     alike = int((ran & (missed.cause == DEFINITION)).sum())
+    departures = int((missed.cause == DEPARTURE).sum())
+    differs = int((missed.cause == GPAL_DIFFERS).sum())
     return (
         f"The authors' own scripts, run here ({authors_trials} trials), miss {shared} of the "
         f"{len(missed)} as gpal does; both reproduce {alike} under the scripts' definitions; "
-        f"gpal alone misses {differs} (traced in docs/reference.md); {int((~ran).sum())} "
-        "compare configurations or surfaces the scripts were not run on."
+        f"gpal alone misses {departures + differs}: {departures} documented departures "
+        f"(gpal with the scripts' choice reproduces them), {differs} open (docs/reference.md); "
+        f"{int((~ran).sum())} compare configurations or surfaces the scripts were not run on."
     )
 
 
@@ -495,10 +525,14 @@ def _whose_miss(
             f"gpal {alike.ours}, the authors' scripts {theirs.ours}"
         )
     found = explain_miss()
-    return GPAL_DIFFERS, (
-        f"the authors' scripts reproduce it ({authors_cell(authors)}); "
-        f"on gpal's trials: {found.kind}, {found.evidence}"
-    )
+    as_run = f"on gpal's trials as run: {found.kind}, {found.evidence}"
+    if authors.choice is not None:
+        label, chosen = authors.choice
+        shown = f"with the scripts' choice, {label}: gpal {chosen.ours} ({chosen.verdict})"
+        if chosen.verdict == REPRODUCED:
+            return DEPARTURE, f"a documented departure of gpal's; {shown}; {as_run}"
+        as_run = f"{shown}; {as_run}"
+    return GPAL_DIFFERS, (f"the authors' scripts reproduce it ({authors_cell(authors)}); {as_run}")
 
 
 def verdict_row(
@@ -509,7 +543,8 @@ def verdict_row(
     claim not reproduced the cause and evidence. Where the scripts were run, they decide
     first whose miss it is (:data:`gpal.causes.REFERENCE_CAUSES`): they miss it too
     (*reference*), or both reproduce it under the same one of the scripts' definitions
-    (*definition*), or they reproduce it and gpal does not (*gpal differs*); otherwise,
+    (*definition*), or gpal does with the scripts' choices (*departure*), or they
+    reproduce it and gpal does not (*gpal differs*); otherwise,
     or after that, ``explain_miss`` finds the cause on gpal's results."""
     cause, evidence = "", ""
     if outcome.verdict in (PARTLY, NOT):
