@@ -34,7 +34,11 @@ from gpal.strategies import (
     parse_horizon,
     register,
 )
-from gpal.strategies.blind import boustrophedon_waypoints, spiral_waypoints
+from gpal.strategies.blind import (
+    boustrophedon_waypoints,
+    spiral_waypoints,
+    thinned_spiral_waypoints,
+)
 from gpal.surfaces import Surface
 from gpal.trace_checks import trace_problem
 from gpal.trace_schema import TIMING_COLUMNS
@@ -72,6 +76,20 @@ SPIRAL = {
     (3, 5, 1): [7, 12, 13, 8, 3, 2, 1, 6, 11, 14, 9, 4, 0, 5, 10],
 }
 
+THINNED_SPIRAL = {
+    # 5 x 5, h = 1: every cell from the (0, 0) corner inward (row 0, column 4, row 4 back,
+    # column 0 up, then the inner ring, then the centre), driven from the centre outward.
+    (5, 5, 1): _legs(
+        [12],
+        [11, 16, 17, 18, 13, 8, 7, 6],  # the inner ring, reversed
+        [5, 10, 15, 20, 21, 22, 23, 24, 19, 14, 9, 4, 3, 2, 1, 0],  # the outer ring, reversed
+    ),
+    # h = 2: every 2nd cell of that inward spiral from the corner (rings stay 1 cell apart).
+    (5, 5, 2): [12, 16, 18, 8, 6, 10, 20, 22, 24, 14, 4, 2, 0],
+    # 3 x 5 (non-square): the inner "ring" is the middle row's cells 6, 7, 8 only.
+    (3, 5, 1): [8, 7, 6, 5, 10, 11, 12, 13, 14, 9, 4, 3, 2, 1, 0],
+}
+
 BOUSTROPHEDON = {
     (5, 5, 1): _legs(
         [0, 1, 2, 3, 4],  # i1 = 0, x2 ascending
@@ -95,6 +113,12 @@ def _grid(n1: int, n2: int) -> Grid:
 def test_spiral_waypoints_exact(key: tuple[int, int, int]) -> None:
     n1, n2, h = key
     assert spiral_waypoints(_grid(n1, n2), h) == SPIRAL[key]
+
+
+@pytest.mark.parametrize("key", sorted(THINNED_SPIRAL))
+def test_thinned_spiral_waypoints_exact(key: tuple[int, int, int]) -> None:
+    n1, n2, h = key
+    assert thinned_spiral_waypoints(_grid(n1, n2), h) == THINNED_SPIRAL[key]
 
 
 @pytest.mark.parametrize("key", sorted(BOUSTROPHEDON))

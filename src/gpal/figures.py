@@ -38,8 +38,9 @@ STRATEGY_COLOURS = {
     "gpal": "tab:green",
     "gpal_jump": "tab:red",
     "gpal_norm": "tab:purple",
+    "spiral_thinned": "tab:cyan",
 }
-SPARE_COLOURS = ("tab:brown", "tab:pink", "tab:olive", "tab:cyan", "tab:gray")
+SPARE_COLOURS = ("tab:brown", "tab:pink", "tab:olive", "tab:gray")
 #: Line styles by horizon rank (numeric order), for the learning curves.
 #: One line style per horizon a built-in strategy declares (none shared, so no two curves
 #: of one strategy look alike), fixed by the horizon itself, so it is the same in every

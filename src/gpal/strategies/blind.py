@@ -55,6 +55,29 @@ def spiral_waypoints(grid: Grid, step: int) -> list[int]:
     return path
 
 
+def thinned_spiral_waypoints(grid: Grid, step: int) -> list[int]:
+    """Every cell's spiral, thinned along the path (the authors' scripts' spiral, D23).
+
+    The square spiral through every cell runs from the (x1 min, x2 min) corner inward,
+    legs +i2, +i1, -i2, -i1 around each ring; every ``step``-th cell of it, counted from
+    that corner, is kept, and the rover drives the kept cells from the centre outward.
+    Rings stay 1 cell apart whatever ``step`` is, so the path holds about N / ``step``
+    cells, against about N / ``step``^2 for :func:`spiral_waypoints`.
+    """
+    n1, n2 = grid.shape
+    top, bottom, left, right = 0, n1 - 1, 0, n2 - 1
+    inward: list[tuple[int, int]] = []
+    while top <= bottom and left <= right:
+        inward += [(top, i2) for i2 in range(left, right + 1)]
+        inward += [(i1, right) for i1 in range(top + 1, bottom + 1)]
+        if top < bottom:
+            inward += [(bottom, i2) for i2 in range(right - 1, left - 1, -1)]
+        if left < right:
+            inward += [(i1, left) for i1 in range(bottom - 1, top, -1)]
+        top, bottom, left, right = top + 1, bottom - 1, left + 1, right - 1
+    return [grid.index(i1, i2) for i1, i2 in inward[::step]][::-1]
+
+
 def boustrophedon_waypoints(grid: Grid, step: int) -> list[int]:
     """Lanes along x2, ``step`` cells apart, alternating direction, from (x1 min, x2 min)."""
     n1, n2 = grid.shape
