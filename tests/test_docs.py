@@ -40,8 +40,12 @@ def test_method_description_covers_every_departure() -> None:
     for section in ("## Surfaces", "### Lunar crop", "### Model and fitting", "### Strategies"):
         assert section in text
     assert "Settling rule" in text
-    for k in range(1, 23):
-        assert re.search(rf"^\| D{k} \|", text, re.M), f"D{k} missing from docs/algorithm.md"
+    numbers = [int(k) for k in re.findall(r"^\| D(\d+) \|", text, re.M)]
+    assert numbers == list(range(1, len(numbers) + 1)), "D-entries are not D1, D2, ... in order"
+    assert len(numbers) >= 23
+    span = f"(D1-D{len(numbers)})"
+    for doc in (REPO / "README.md", REPO / "docs" / "algorithm.md"):
+        assert span in doc.read_text(), f"{doc.name} does not cite the departures as {span}"
 
 
 def test_licence_file_matches_pyproject() -> None:

@@ -100,7 +100,7 @@ trial:
   # data), the exact posterior in between; allowed as the default by the calibrated rule
   # of `snakemake -j2 fast_vs_paper` (docs/fit_modes.md). paper: a fresh fit at every
   # sample, as the paper did (the grid then needs CPU-days, Townsend most of it): pass a
-  # file holding `trial: {fit: {mode: paper}}` with --configfile.
+  # file holding `trial: {fit: {mode: paper}}` and a results_dir of its own with --configfile.
   fit:
     mode: fast
 
@@ -139,6 +139,11 @@ reference:
     blind_seeds: 2
     gpal_configs: [workflow/config.yaml]
     gpal_results: results
+    # gpal with the scripts' choices, on the claims only the scripts reproduce
+    # (docs/reference.md "Traced differences: the seed paper")
+    choices:
+      configs: [workflow/config_scripts_choices.yaml]
+      results: results/scripts_choices
 
 # Stopping rules: when a rover could stop, from what it measured alone (never the truth).
 # `snakemake -j2 stopping` applies every rule to every trace of the run and writes

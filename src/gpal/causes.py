@@ -9,6 +9,9 @@ first and say whose miss it is:
   gpal does: the paper is not supported by its own code;
 * ``definition`` (compared like with like): the scripts reproduce the claim only under
   one of their own definitions, and gpal's trials reproduce it under that same one;
+* ``departure``: the scripts reproduce the claim, and so does gpal once the documented
+  departures the claim depends on are switched to the scripts' side
+  (:mod:`gpal.reference.choices`): a departure of gpal's, shown, not a defect;
 * ``gpal differs``: the scripts reproduce the claim and gpal does not; the evidence then
   adds what the causes below found, and the difference is traced in docs/reference.md.
 
@@ -38,11 +41,11 @@ import numpy as np
 import scipy.stats
 
 DEFINITION, DESIGN, SPREAD, UNEXPLAINED = "definition", "design", "spread", "unexplained"
-REFERENCE, GPAL_DIFFERS = "reference", "gpal differs"
+REFERENCE, DEPARTURE, GPAL_DIFFERS = "reference", "departure", "gpal differs"
 #: The causes measured on gpal's results alone, in the order they are tried.
 CAUSES = (DEFINITION, DESIGN, SPREAD, UNEXPLAINED)
 #: The causes a run of the authors' scripts adds, tried before :data:`CAUSES`.
-REFERENCE_CAUSES = (REFERENCE, GPAL_DIFFERS)
+REFERENCE_CAUSES = (REFERENCE, DEPARTURE, GPAL_DIFFERS)
 #: A bootstrap interval of a sample with fewer distinct values than this says nothing.
 MIN_DISTINCT = 3
 CONFIDENCE = 0.95

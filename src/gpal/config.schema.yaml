@@ -257,6 +257,20 @@ $defs:
         type: string
         pattern: "^[A-Za-z0-9_-][A-Za-z0-9_=.-]*(/[A-Za-z0-9_=.-]+)*$"
         description: the results folder that run writes (its database is gpal's side)
+      choices:
+        description: >-
+          gpal's run with the scripts' choices where gpal alone misses a claim (the seed
+          paper's only; null = not run): its config files and results folder
+        anyOf:
+          - type: "null"
+          - type: object
+            additionalProperties: false
+            required: [configs, results]
+            properties:
+              configs: {type: array, minItems: 1, items: {type: string}}
+              results:
+                type: string
+                pattern: "^[A-Za-z0-9_-][A-Za-z0-9_=.-]*(/[A-Za-z0-9_=.-]+)*$"
   budget_samples:
     type: integer
     minimum: 1

@@ -27,6 +27,7 @@ from gpal.checks import (
     ratio_range,
     share_verdict,
 )
+from gpal.reference.choices import FRESH_FITS, NOISELESS_THINNED_SPIRAL
 from gpal.strategies import declared_configs
 
 BLIND: tuple[Config, ...] = declared_configs("spiral", "boustrophedon")
@@ -157,7 +158,8 @@ CLAIMS: tuple[Claim, ...] = (
     Claim("parabola", "... travels less distance ... than any other strategy", "lowest distance",
           lowest("parabola", LOCAL, DISTANCE, (*BLIND, *GPAL), compat=C_DISTANCE)),
     Claim("parabola", "The GPAL local strategy consistently converges to less RMS error (0.011 – "
-          "0.024)", "0.011-0.024", in_range("parabola", LOCAL, RMSE, 0.011, 0.024, compat=C_RMSE)),
+          "0.024)", "0.011-0.024", in_range("parabola", LOCAL, RMSE, 0.011, 0.024, compat=C_RMSE),
+          choice=FRESH_FITS),
     Claim("parabola", "... converges to less RMS error ... than any other strategy", "lowest RMSE",
           lowest("parabola", LOCAL, RMSE, (*BLIND, *GPAL), compat=C_RMSE)),
     Claim("parabola", "All strategies can precisely locate the global minimum.", "100 % of trials",
@@ -172,7 +174,7 @@ CLAIMS: tuple[Claim, ...] = (
     Claim("parabola_noisy", "but at a similar number of samples than the 2Δx strategies",
           "similar (read as 75-125 %)",
           ratio_range("parabola_noisy", LOCAL, (("spiral", "2"), ("boustrophedon", "2")), SAMPLES,
-                      75, 125)),
+                      75, 125), choice=NOISELESS_THINNED_SPIRAL),
     Claim("parabola_noisy", "the increase in error from the noiseless to noisy converged RMS error "
           "only raised 0.04", "+0.04 (read as 0.02-0.06)", noise_penalty(0.02, 0.06)),
     Claim("parabola_noisy", "All strategies can precisely locate the global minimum.",

@@ -123,7 +123,10 @@ REFERENCE_TEXT = (
     "configurations or surfaces the script was not run on. Where it was run, it decides "
     "first whose miss it is: *reference*, the scripts miss the claim too (the paper is not "
     "supported by its own code); *definition*, both reproduce it under the same one of the "
-    "scripts' definitions; *gpal differs*, the scripts reproduce it and gpal does not."
+    "scripts' definitions; *departure*, the scripts reproduce it and so does gpal with the "
+    "scripts' choices on the documented departures it depends on (gpal's run of "
+    "`workflow/config_scripts_choices.yaml`); *gpal differs*, the scripts reproduce it and "
+    "gpal does not."
 )
 
 
@@ -136,6 +139,7 @@ def write_report(
     out_facts: Path | None = None,
     reference: Path | None = None,
     figures: bool = True,
+    choices: Path | None = None,
 ) -> None:
     """Write the Markdown report, its CSV twin and the four-line headline; with
     ``out_html`` the same report as a self-contained HTML page (for ``snakemake
@@ -143,8 +147,9 @@ def write_report(
     text). With ``reference`` (the database of the seed paper's script run on the same
     design, target ``reference``) every claim gets the *authors' scripts* column and the
     reference causes, and each surface both ran a side-by-side table and the CPU time
-    per sample of both. ``figures`` shows each surface's learning curves, read from
-    ``figures/`` beside ``out_md``."""
+    per sample of both; with ``choices`` (the database of gpal's run with the scripts'
+    choices) a claim only the scripts reproduce is re-checked with them. ``figures`` shows
+    each surface's learning curves, read from ``figures/`` beside ``out_md``."""
 
     with connect_read_only(database) as con:
         results = seed_results(con, label)
@@ -159,15 +164,21 @@ def write_report(
             authors = seed_results(con, label)
             speed = speed_table(ours, cpu_per_sample(con), label, GPAL)
         compared = side_by_side(results, authors, (SAMPLES, DISTANCE, RMSE), label, GPAL)
-    claims = evaluate(results, crops, authors)
+    chosen = None
+    if choices is not None:
+        with connect_read_only(choices) as con:
+            chosen = seed_results(con, label)
+    claims = evaluate(results, crops, authors, chosen)
     n_trials = len(trials)
     modes = ", ".join(map(str, trials.fit_mode.drop_duplicates()))
     run_surfaces = set(trials.surface)
     unchecked = [s for s in SURFACE_TITLES if s != "all" and s not in run_surfaces]
     authors_trials = len(authors.trials) if authors is not None else 0
     lines = headline(claims, loo, n_trials, modes, unchecked, authors_trials)
-    source = f"`{database}`" + (
-        f" and, for the authors' scripts, `{reference}`" if reference else ""
+    source = (
+        f"`{database}`"
+        + (f" and, for the authors' scripts, `{reference}`" if reference else "")
+        + (f" and, for gpal with the scripts' choices, `{choices}`" if choices else "")
     )
     parts = [
         Part("h1", "Reproduction report"),

@@ -13,12 +13,16 @@ from __future__ import annotations
 
 import itertools
 from collections.abc import Callable, Mapping
+from dataclasses import replace
 from functools import partial
 
 import duckdb
 import pandas as pd
 
 from gpal.checks import (
+    REPRODUCED,
+    AuthorsOutcome,
+    Claim,
     Config,
     Definitions,
     Design,
@@ -114,15 +118,21 @@ REFERENCE_CLAIM_COLUMNS = [*CLAIM_COLUMNS[:4], "authors", *CLAIM_COLUMNS[4:]]
 
 
 def evaluate(
-    results: Results, facts: Mapping[str, str], authors: Results | None = None
+    results: Results,
+    facts: Mapping[str, str],
+    authors: Results | None = None,
+    choices: Results | None = None,
 ) -> pd.DataFrame:
     """One row per claim whose surface is in ``results`` (:func:`seed_results` of a
     database, with :func:`crop_facts` of it in ``facts``): claim, paper, ours, verdict,
     and for a claim not reproduced its cause and the computed figure behind it. With
     ``authors`` (the reference run's trials, :func:`seed_results` of its database) each
     claim also gets the authors' scripts' value and the reference causes decide first
-    whose miss it is."""
+    whose miss it is; a claim they reproduce and gpal does not is re-checked with the
+    scripts' choices (:mod:`gpal.reference.choices`, on ``choices``: the trials of gpal's
+    run with them, where it was built)."""
     definitions = script_definitions()
+    chosen_trials = choices if choices is not None else Results(results.trials.iloc[0:0])
     rows = []
     for claim in CLAIMS:
         if claim.surface != "all" and not results.has(claim.surface):
@@ -130,13 +140,38 @@ def evaluate(
         designs = twin_designs(claim.surface, results)
         checked = facts.get(claim.surface, "")
         why = partial(explain, claim, results, definitions, designs, checked)
-        theirs = (
-            authors_outcome(claim, authors, results, definitions) if authors is not None else None
-        )
+        theirs = None
+        if authors is not None:
+            theirs = authors_outcome(claim, authors, results, definitions)
+            theirs = with_choice(claim, theirs, results, chosen_trials, dict(definitions))
         verdict = verdict_row(claim.check(results), why, theirs)
         rows.append({"surface": claim.surface, "claim": claim.text, "paper": claim.paper} | verdict)
     columns = REFERENCE_CLAIM_COLUMNS if authors is not None else CLAIM_COLUMNS
     return pd.DataFrame(rows, columns=columns)
+
+
+def with_choice(
+    claim: Claim,
+    theirs: AuthorsOutcome,
+    results: Results,
+    choices: Results,
+    definitions: Mapping[str, Mapping[str, str]],
+) -> AuthorsOutcome:
+    """``theirs`` with the claim's check on gpal's trials with the scripts' choices, if
+    the scripts reproduce it and it has a choice (:mod:`gpal.reference.choices`) whose
+    trials are there; under the definition the scripts reproduced it under, so
+    that the two compare like with like."""
+    choice = claim.choice
+    if choice is None or theirs.outcome.verdict != REPRODUCED:
+        return theirs
+    trials = choice.trials(results, choices)
+    if trials is None:
+        return theirs
+    label = choice.label
+    if theirs.definition:
+        trials = trials.redefined(definitions[theirs.definition])
+        label += f", under {theirs.definition}"
+    return replace(theirs, choice=(label, claim.check(trials)))
 
 
 TRUTH_FREE_SQL = """

@@ -27,6 +27,18 @@ GPAL_SIDE = {
     study: os.path.join(settings["gpal_results"], "gpal.duckdb")
     for study, settings in REFERENCE_STUDIES.items()
 }
+#: The seed paper's claims only the scripts reproduce are re-checked on gpal's run with
+#: the scripts' choices (gpal.reference.choices), where the study names one.
+CHOICES = (REFERENCE_STUDIES.get("paper") or {}).get("choices")
+#: gpal's own runs the comparison reads, each under its config files: name -> (configs,
+#: database).
+GPAL_RUNS = {
+    f"gpal_side_{study}": (settings["gpal_configs"], GPAL_SIDE[study])
+    for study, settings in REFERENCE_STUDIES.items()
+    if GPAL_SIDE[study] != DATABASE  # under the study's own config, build_database makes it
+}
+if CHOICES:
+    GPAL_RUNS["choices"] = (CHOICES["configs"], os.path.join(CHOICES["results"], "gpal.duckdb"))
 STANDIN_DEM = "data/reference/Shoemaker_5mDEM_standin.tif"
 LUNAR_TWIN = CATALOG["lunar_6km_uniform"]
 
@@ -141,29 +153,30 @@ for _study, _settings in REFERENCE_STUDIES.items():
             "gpal build-db --traces {input.traces} --surfaces {input.surfaces}"
             " --out {output.database} 2> {log}"
 
-    if GPAL_SIDE[_study] != DATABASE:  # under the study's own config, build_database makes it
 
-        rule:
-            """gpal's run of the same design, when it is missing: its own Snakemake run with
-            its config files (results in gpal_results), given every core this run has."""
-            name:
-                f"reference_gpal_side_{_study}"
-            output:
-                database=GPAL_SIDE[_study],
-            conda:
-                ENV
-            log:
-                in_results(f"logs/reference_gpal_side_{_study}.log"),
-            threads: lambda wildcards: workflow.cores  # every core (read only when it runs)
-            resources:
-                mem_mb=6000,
-                runtime=600,
-            params:
-                configs=" ".join(_settings["gpal_configs"]),
-                results=lambda w, output: os.path.dirname(output.database),
-            shell:
-                "snakemake --nolock --cores {threads} --configfile {params.configs}"
-                " --config results_dir={params.results} -- {output.database} > {log} 2>&1"
+for _name, (_configs, _database) in GPAL_RUNS.items():
+
+    rule:
+        """A gpal run the comparison reads, when it is missing: its own Snakemake run with
+        its config files (results beside its database), given every core this run has."""
+        name:
+            f"reference_{_name}"
+        output:
+            database=_database,
+        conda:
+            ENV
+        log:
+            in_results(f"logs/reference_{_name}.log"),
+        threads: lambda wildcards: workflow.cores  # every core (read only when it runs)
+        resources:
+            mem_mb=6000,
+            runtime=600,
+        params:
+            configs=" ".join(_configs),
+            results=lambda w, output: os.path.dirname(output.database),
+        shell:
+            "snakemake --nolock --cores {threads} --configfile {params.configs}"
+            " --config results_dir={params.results} -- {output.database} > {log} 2>&1"
 
 
 if "followup" in REFERENCE_STUDIES:
@@ -201,6 +214,7 @@ if "paper" in REFERENCE_STUDIES:
         input:
             gpal=GPAL_SIDE["paper"],
             authors=REFERENCE_DATABASE["paper"],
+            choices=[GPAL_RUNS["choices"][1]] if CHOICES else [],
         output:
             report=in_results("reference/reproduction.md"),
             html=report(
@@ -218,9 +232,13 @@ if "paper" in REFERENCE_STUDIES:
         resources:
             mem_mb=1500,
             runtime=10,
+        params:
+            choices=lambda w, input: (
+                f"--choices-database {input.choices[0]}" if input.choices else ""
+            ),
         shell:
             "gpal report --database {input.gpal} --reference-database {input.authors}"
-            " --no-figures --out {output.report} --csv {output.table}"
+            " {params.choices} --no-figures --out {output.report} --csv {output.table}"
             " --headline {output.headline} --html {output.html} 2> {log}"
 
 

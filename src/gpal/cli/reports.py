@@ -94,7 +94,17 @@ def cmd_report(args: argparse.Namespace) -> None:
             file=sys.stderr,
         )
         return
-    extra = {"out_html": args.html, "out_facts": args.facts, "reference": args.reference_database}
+    if args.choices_database and not args.reference_database:
+        raise SystemExit(
+            "gpal report: --choices-database re-checks the claims only the authors' scripts "
+            "reproduce: give --reference-database too"
+        )
+    extra = {
+        "out_html": args.html,
+        "out_facts": args.facts,
+        "reference": args.reference_database,
+        "choices": args.choices_database,
+    }
     write_report(
         Path(args.database),
         Path(args.out),
@@ -201,6 +211,11 @@ def add_report(sub: Subcommands) -> None:
     report.add_argument(
         "--reference-database",
         help="the authors' scripts' database (target reference): adds their column and causes",
+    )
+    report.add_argument(
+        "--choices-database",
+        help="gpal's run with the scripts' choices (workflow/config_scripts_choices.yaml): "
+        "re-checks the claims only the scripts reproduce",
     )
     report.add_argument(
         "--no-figures", action="store_true", help="leave out the learning-curve figures"
