@@ -26,6 +26,12 @@ for strategy_rules in sorted(Path(workflow.basedir, "workflow/rules/strategies")
 
 
 check_plan(config)
+check_results_folder()
+
+
+onstart:
+    check_raw_sources()
+    record_study()
 
 
 include: "workflow/rules/aggregate.smk"

@@ -213,8 +213,8 @@ def followup_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
 @pytest.mark.pipeline
 def test_tiny_followup_run_builds_the_section_in_its_own_folder(followup_run: Path) -> None:
     results = followup_run / "results"
-    assert [p.name for p in results.iterdir()] == ["followup"]  # nothing of the default study
-    folder = results / "followup"
+    assert [p.name for p in results.iterdir()] == ["followup_tiny"]  # nothing of any study
+    folder = results / "followup_tiny"
     text = (folder / "followup.md").read_text()
     assert "## Stated findings" in text
     with duckdb.connect(str(folder / "gpal.duckdb"), read_only=True) as con:

@@ -18,7 +18,15 @@ from pathlib import Path
 
 import pandas as pd
 import pytest
-from workflow_runs import TINY, copy_workflow, metrics_of, snakemake, snakemake_env, trace_digest
+from workflow_runs import (
+    TINY,
+    TINY_RESULTS,
+    copy_workflow,
+    metrics_of,
+    snakemake,
+    snakemake_env,
+    trace_digest,
+)
 
 from gpal.storage import read_trace
 
@@ -85,7 +93,7 @@ def _group_is_gone(pgid: int, timeout: float = 30) -> bool:
 
 def test_killed_workflow_resumes_to_identical_metrics(tiny_run: Path, tmp_path: Path) -> None:
     workdir = copy_workflow(tmp_path / "killed")
-    traces = workdir / "results" / "traces"
+    traces = workdir / TINY_RESULTS / "traces"
     log = (tmp_path / "killed_run.log").open("wb")
     proc = subprocess.Popen(
         [sys.executable, "-m", "snakemake", "-j2", "--configfile", TINY],
@@ -103,7 +111,7 @@ def test_killed_workflow_resumes_to_identical_metrics(tiny_run: Path, tmp_path: 
     finished = _files(traces)
     expected = set(trace_digest(tiny_run))
     assert 1 <= len(finished) < len(expected), "the kill must land mid-way"
-    assert not (workdir / "results" / "gpal.duckdb").exists()
+    assert not (workdir / TINY_RESULTS / "gpal.duckdb").exists()
     # whatever was left is either a complete trace or a hidden temporary file, never a
     # partial file under a trace's name
     for name in finished:

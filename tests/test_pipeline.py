@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 import yaml
-from workflow_runs import REPO, TINY, copy_workflow, query, run_gpal, snakemake
+from workflow_runs import REPO, TINY, TINY_RESULTS, copy_workflow, query, run_gpal, snakemake
 
 pytestmark = pytest.mark.pipeline
 
@@ -69,14 +69,14 @@ def test_tiny_run_builds_database_tables_and_figures(tiny_run):
     rows = query(tiny_run, "SELECT count(*) AS n FROM traces")
     assert int(rows.n[0]) == int(metrics.samples_total.sum())
     for name in ("summary.csv", "summary.md"):
-        assert (tiny_run / "results" / "tables" / name).stat().st_size > 0
-    figures = sorted(p.name for p in (tiny_run / "results" / "figures").glob("*.png"))
+        assert (tiny_run / TINY_RESULTS / "tables" / name).stat().st_size > 0
+    figures = sorted(p.name for p in (tiny_run / TINY_RESULTS / "figures").glob("*.png"))
     assert "surfaces.png" in figures
     for surface in ("parabola_noisy", "lunar_3km"):
         assert f"{surface}_boxplots.png" in figures
         for strategy in ("spiral", "boustrophedon", "gpal", "gpal_jump"):
             assert f"{surface}_{strategy}_example.png" in figures
-    for log in (tiny_run / "results" / "logs").rglob("*.log"):
+    for log in (tiny_run / TINY_RESULTS / "logs").rglob("*.log"):
         assert "Traceback" not in log.read_text(), log
 
 
@@ -103,14 +103,14 @@ def test_readme_queries_run_as_printed(tiny_run, tmp_path):
     here, elsewhere = tmp_path / "run", tmp_path / "elsewhere"
     here.mkdir()
     elsewhere.mkdir()
-    (here / "results").symlink_to(tiny_run / "results")
+    (here / "results").symlink_to(tiny_run / TINY_RESULTS)
     for sql in blocks:
         assert len(query(tiny_run, sql)) > 0, sql
         (here / "q.sql").write_text(sql)
         result = run_gpal("query", "--file", "q.sql", cwd=here)
         assert result.returncode == 0 and not result.stdout.endswith("(0 rows)\n"), sql
     (here / "q.sql").write_text(blocks[0])
-    database = str(tiny_run / "results" / "gpal.duckdb")
+    database = str(tiny_run / TINY_RESULTS / "gpal.duckdb")
     for command in commands:
         cwd = here
         if "--database" in command:
@@ -198,4 +198,4 @@ def test_new_strategy_is_one_rule_file_policy_and_config_line(tmp_path):
     assert sorted(metrics.seed) == [0, 1]
     summary = query(workdir, "SELECT * FROM summary WHERE strategy = 'toy'")
     assert summary.trials.tolist() == [2]
-    assert (workdir / "results" / "figures" / "lunar_3km_toy_example.png").exists()
+    assert (workdir / TINY_RESULTS / "figures" / "lunar_3km_toy_example.png").exists()

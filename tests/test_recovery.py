@@ -16,7 +16,7 @@ from collections.abc import Iterable
 from pathlib import Path
 
 import pytest
-from workflow_runs import query, snakemake, trace_digest
+from workflow_runs import TINY_RESULTS, query, snakemake, trace_digest
 
 pytestmark = pytest.mark.pipeline
 
@@ -44,7 +44,9 @@ def _corrupt_mirror(folder: Path, names: Iterable[str]) -> Path:
 def test_a_deleted_trace_is_re_made_by_the_next_run(tiny_run: Path, tmp_path: Path) -> None:
     workdir = _copy(tiny_run, tmp_path / "deleted")
     before = trace_digest(workdir)
-    relative = "results/traces/surface=parabola_noisy/strategy=spiral/horizon=2/seed=0.parquet"
+    relative = (
+        f"{TINY_RESULTS}/traces/surface=parabola_noisy/strategy=spiral/horizon=2/seed=0.parquet"
+    )
     assert relative in before
     (workdir / relative).unlink()
     result = snakemake(workdir, "-j2")

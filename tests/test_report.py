@@ -9,7 +9,7 @@ import sys
 import duckdb
 import pandas as pd
 import pytest
-from workflow_runs import snakemake
+from workflow_runs import TINY_RESULTS, snakemake
 
 from gpal.causes import CAUSES
 from gpal.checks import NOT, NOT_RUN, PARTLY, REPRODUCED, range_verdict
@@ -23,23 +23,23 @@ pytestmark = pytest.mark.pipeline
 @pytest.fixture(scope="module")
 def report_run(tiny_run):
     """The tiny run with the `reproduction` target built (rule all includes it)."""
-    assert (tiny_run / "results" / "reproduction.md").exists()
+    assert (tiny_run / TINY_RESULTS / "reproduction.md").exists()
     return tiny_run
 
 
 def test_report_has_one_section_per_surface_and_the_claim_table(report_run):
-    text = (report_run / "results" / "reproduction.md").read_text()
+    text = (report_run / TINY_RESULTS / "reproduction.md").read_text()
     for surface in ("parabola_noisy", "lunar_3km"):
         assert f"## {SURFACE_TITLES[surface]}" in text
         assert f"figures/{surface}_learning_curves.png" in text
-        assert (report_run / "results" / "figures" / f"{surface}_learning_curves.png").exists()
+        assert (report_run / TINY_RESULTS / "figures" / f"{surface}_learning_curves.png").exists()
     assert "## Noiseless Townsend" not in text  # not in the tiny config
     assert "| claim" in text and "| verdict" in text
     assert "Can model error converge without a true reference model?" in text
 
 
 def test_report_csv_twin_matches_the_claims(report_run):
-    table = pd.read_csv(report_run / "results" / "reproduction.csv")
+    table = pd.read_csv(report_run / TINY_RESULTS / "reproduction.csv")
     assert list(table.columns) == [
         "surface", "claim", "paper", "ours", "verdict", "reason", "cause", "evidence"
     ]  # fmt: skip
@@ -49,14 +49,14 @@ def test_report_csv_twin_matches_the_claims(report_run):
 
 
 def test_every_claim_not_reproduced_has_one_of_the_four_causes_and_its_figure(report_run):
-    table = pd.read_csv(report_run / "results" / "reproduction.csv", keep_default_na=False)
+    table = pd.read_csv(report_run / TINY_RESULTS / "reproduction.csv", keep_default_na=False)
     missed = table[table.verdict.isin([PARTLY, NOT])]
     assert len(missed) > 0
     assert set(missed.cause) <= set(CAUSES) and (missed.evidence.str.len() > 20).all()
     for row in missed[missed.cause == "unexplained"].itertuples():
         assert row.evidence.startswith("checked: ") and "published-definition" in row.evidence
     assert (table[~table.verdict.isin([PARTLY, NOT])].cause == "").all()
-    second = (report_run / "results" / "reproduction_headline.txt").read_text().splitlines()[1]
+    second = (report_run / TINY_RESULTS / "reproduction_headline.txt").read_text().splitlines()[1]
     counts = missed.cause.value_counts()
     assert second == (
         f"Causes of the {len(missed)} claims not reproduced (measured, see the table): "
@@ -66,9 +66,9 @@ def test_every_claim_not_reproduced_has_one_of_the_four_causes_and_its_figure(re
 
 
 def test_headline_counts_are_those_of_the_table(report_run):
-    table = pd.read_csv(report_run / "results" / "reproduction.csv")
+    table = pd.read_csv(report_run / TINY_RESULTS / "reproduction.csv")
     checked = table[table.verdict != NOT_RUN]
-    first = (report_run / "results" / "reproduction_headline.txt").read_text().splitlines()[0]
+    first = (report_run / TINY_RESULTS / "reproduction_headline.txt").read_text().splitlines()[0]
     numbers = [int(n) for n in re.findall(r"\d+", first)]
     counts = checked.verdict.value_counts()
     assert numbers[:4] == [
@@ -82,12 +82,12 @@ def test_headline_counts_are_those_of_the_table(report_run):
 
 
 def test_found_minimum_claim_is_computed_from_metrics(report_run):
-    with duckdb.connect(str(report_run / "results" / "gpal.duckdb"), read_only=True) as con:
+    with duckdb.connect(str(report_run / TINY_RESULTS / "gpal.duckdb"), read_only=True) as con:
         found = con.execute(
             "SELECT strategy, horizon, avg((abs(min_error) < 1e-9)::INT) AS rate FROM metrics "
             "WHERE surface = 'lunar_3km' AND strategy = 'gpal' GROUP BY ALL ORDER BY horizon"
         ).df()
-    table = pd.read_csv(report_run / "results" / "reproduction.csv")
+    table = pd.read_csv(report_run / TINY_RESULTS / "reproduction.csv")
     row = table[table.claim.str.startswith("the GPAL strategies can consistently identify")]
     for horizon, rate in zip(found.horizon, found.rate, strict=True):
         name = {"1": "NN", "3": "local", "global": "global"}[horizon]
@@ -133,7 +133,7 @@ def test_report_target_reruns_from_the_database_alone(report_run, tmp_path):
             "gpal.cli",
             "report",
             "--database",
-            "results/gpal.duckdb",
+            f"{TINY_RESULTS}/gpal.duckdb",
             "--out",
             str(out),
             "--csv",
@@ -145,17 +145,17 @@ def test_report_target_reruns_from_the_database_alone(report_run, tmp_path):
         check=True,
         capture_output=True,
     )
-    assert out.read_text() == (report_run / "results" / "reproduction.md").read_text()
+    assert out.read_text() == (report_run / TINY_RESULTS / "reproduction.md").read_text()
     assert "Nothing to be done" in snakemake(report_run, "-n", "reproduction").stdout
 
 
 def test_a_report_written_elsewhere_leaves_the_studys_own_outputs_alone(report_run, tmp_path):
     """`gpal report --out elsewhere.md` writes its CSV and headline beside it; the study's
-    results/reproduction.* stay byte-identical and Snakemake plans nothing."""
-    results = report_run / "results"
+    results folder's reproduction.* stay byte-identical and Snakemake plans nothing."""
+    results = report_run / TINY_RESULTS
     before = {p.name: p.read_bytes() for p in results.glob("reproduction*")}
     subprocess.run(
-        [sys.executable, "-m", "gpal.cli", "report", "--database", "results/gpal.duckdb",
+        [sys.executable, "-m", "gpal.cli", "report", "--database", f"{TINY_RESULTS}/gpal.duckdb",
          "--out", str(tmp_path / "elsewhere.md")],
         cwd=report_run, check=True, capture_output=True,
     )  # fmt: skip
@@ -168,7 +168,7 @@ def test_a_report_written_elsewhere_leaves_the_studys_own_outputs_alone(report_r
 
 def test_report_on_a_database_without_the_build_table_names_the_rebuild(report_run, tmp_path):
     old = tmp_path / "old.duckdb"
-    old.write_bytes((report_run / "results" / "gpal.duckdb").read_bytes())
+    old.write_bytes((report_run / TINY_RESULTS / "gpal.duckdb").read_bytes())
     with duckdb.connect(str(old)) as con:
         con.execute("DROP TABLE build")
     out = tmp_path / "old.md"

@@ -35,7 +35,7 @@ from selenium.webdriver.common.by import By
 from selenium.webdriver.remote.webdriver import WebDriver
 from selenium.webdriver.support import expected_conditions as ec
 from selenium.webdriver.support.ui import WebDriverWait
-from workflow_runs import snakemake
+from workflow_runs import TINY_RESULTS, snakemake
 
 pytestmark = pytest.mark.pipeline
 
@@ -103,7 +103,7 @@ def report(request: pytest.FixtureRequest, tmp_path_factory) -> tuple[Path, Path
     run = request.getfixturevalue("tiny_run")
     page = tmp_path_factory.mktemp("html_report") / "report.html"
     snakemake(run, "--report", str(page))
-    return page, run / "results"
+    return page, run / TINY_RESULTS
 
 
 @pytest.fixture(scope="module")

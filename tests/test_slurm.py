@@ -24,7 +24,15 @@ from pathlib import Path
 import pandas as pd
 import pytest
 import yaml
-from workflow_runs import REPO, copy_workflow, metrics_of, shared_mirror, snakemake, trace_digest
+from workflow_runs import (
+    REPO,
+    TINY_RESULTS,
+    copy_workflow,
+    metrics_of,
+    shared_mirror,
+    snakemake,
+    trace_digest,
+)
 
 pytestmark = [pytest.mark.slurm, pytest.mark.pipeline]
 
@@ -190,7 +198,7 @@ def test_jobs_ran_in_the_submitting_environment(slurm_run):
 
 
 def test_obtain_raw_read_the_mirror_inside_a_slurm_job(slurm_run):
-    logs = sorted((slurm_run.workdir / "results" / "logs" / "obtain_raw").glob("*.log"))
+    logs = sorted((slurm_run.workdir / TINY_RESULTS / "logs" / "obtain_raw").glob("*.log"))
     assert [log.name for log in logs] == [
         "Shoemaker_250mLAMP-OnOffRatio.tif.log",
         "height_rg.png.log",

@@ -9,7 +9,7 @@ import pandas as pd
 import pytest
 import yaml
 from test_pipeline import job_counts
-from workflow_runs import REPO, TINY, copy_workflow, snakemake
+from workflow_runs import REPO, TINY, TINY_RESULTS, copy_workflow, snakemake
 
 from gpal.stopping import RULES
 
@@ -22,7 +22,7 @@ def test_the_stopping_target_reports_on_the_tiny_run(tiny_run: Path, tmp_path: P
     done = snakemake(workdir, "-j1", "stopping")
     ran = job_counts(done.stdout + done.stderr)
     assert ran == {"write_stopping": 1, "stopping": 1}, ran  # no trial is rerun
-    results = workdir / "results"
+    results = workdir / TINY_RESULTS
     report = (results / "stopping.md").read_text()
     assert "seeds [0] (even ranks)" in report and "seeds [1] (odd ranks)" in report
     assert (results / "figures" / "stopping_lag_excess.png").stat().st_size > 0

@@ -60,11 +60,11 @@ def outside(paths: list[str], results: str) -> list[str]:
 @pytest.mark.parametrize(
     ("configs", "results"),
     [
-        ((TINY,), "results"),
+        ((TINY,), "results/tiny"),
         (("workflow/config_jump.yaml",), "results/jump"),
         ((TINY, "elsewhere.yaml"), "studies/tiny"),
     ],
-    ids=["default", "config_jump", "any folder"],
+    ids=["tiny", "config_jump", "any folder"],
 )
 def test_every_rule_writes_into_the_configs_results_folder(
     tmp_path: Path, configs: tuple[str, ...], results: str
@@ -85,3 +85,54 @@ def test_a_results_folder_outside_the_repository_is_refused(tmp_path: Path, fold
     done = snakemake(workdir, "-n", configfile="bad.yaml", check=False)
     assert done.returncode == 1
     assert done.stderr.strip().splitlines()[-1].startswith("config: results_dir:")
+
+
+def _files(folder: Path) -> dict[str, bytes]:
+    return {str(p.relative_to(folder)): p.read_bytes() for p in folder.rglob("*") if p.is_file()}
+
+
+def test_a_study_beside_another_leaves_its_folder_alone_and_a_clash_is_refused(
+    tiny_run: Path, tmp_path: Path
+) -> None:
+    """Beside the finished tiny run (results/tiny/), a second study in results/ (one
+    science-blind trial, every rule of `all`) leaves every file of the tiny run
+    byte-identical, and afterwards neither study plans a job. A run that would write
+    other trial settings, or fewer trials, into a study's folder is refused in one line
+    before any job; its own results_dir is accepted."""
+    import shutil
+
+    workdir = tmp_path / "run"
+    shutil.copytree(tiny_run, workdir, symlinks=True)
+    tiny = workdir / "results" / "tiny"
+    before = _files(tiny)
+    assert json.loads((tiny / "study.json").read_text())["trials"]
+    (workdir / "other.yaml").write_text(
+        "results_dir: results\nsurfaces: [parabola_noisy]\n"
+        "strategies:\n  spiral: {horizons: ['2'], seeds: 1}\n  boustrophedon: {seeds: 0}\n"
+        "  gpal: {seeds: 0}\n  gpal_jump: {seeds: 0}\n"
+    )
+    other = ("--configfile", TINY, "other.yaml")
+    snakemake(workdir, "-j2", *other, configfile=None)
+    assert _files(tiny) == before
+    for configs in ((TINY,), (TINY, "other.yaml")):
+        dry = snakemake(workdir, "-n", "--configfile", *configs, configfile=None)
+        assert "Nothing to be done" in dry.stdout + dry.stderr, configs
+
+    (workdir / "short.yaml").write_text("trial: {budget_fraction: 0.2}\n")
+    (workdir / "fewer.yaml").write_text("strategies: {gpal: {seeds: 1}}\n")
+    refusals = {
+        "short.yaml": "results/tiny/ holds another study's results (trial.budget_fraction is "
+        "0.12 there, 0.2 here)",
+        "fewer.yaml": "results/tiny/ holds a study of",
+    }
+    for extra, expected in refusals.items():
+        done = snakemake(workdir, "-n", "--configfile", TINY, extra, configfile=None, check=False)
+        last = done.stderr.strip().splitlines()[-1]
+        assert done.returncode == 1 and last.startswith(f"config: {expected}"), done.stderr
+        assert "--config results_dir=results/NAME" in last
+    own = snakemake(
+        workdir, "-n", "--configfile", TINY, "short.yaml", "--config", "results_dir=results/short",
+        configfile=None,
+    )  # fmt: skip
+    assert "results/short/gpal.duckdb" in own.stdout
+    assert _files(tiny) == before and not (workdir / "results" / "short").exists()

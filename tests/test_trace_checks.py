@@ -23,7 +23,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
 import torch
-from workflow_runs import run_gpal, snakemake, trace_digest
+from workflow_runs import TINY_RESULTS, run_gpal, snakemake, trace_digest
 
 import gpal.database_write
 import gpal.gp.linalg
@@ -376,7 +376,7 @@ def test_failure_while_writing_leaves_no_half_written_database(
 
 @pytest.mark.pipeline
 def test_pipeline_checks_traces_before_building_the_database(tiny_run: Path) -> None:
-    flag = tiny_run / "results" / "checks" / "traces_ok.txt"
+    flag = tiny_run / TINY_RESULTS / "checks" / "traces_ok.txt"
     assert flag.read_text().startswith(f"{len(trace_digest(tiny_run))} traces: no NaN")
     out = snakemake(tiny_run, "-n", "--forcerun", "check_traces").stdout
     assert "build_database" in out  # the database depends on the check
@@ -388,14 +388,14 @@ def test_pipeline_refuses_a_doctored_trace(tiny_run: Path, tmp_path: Path) -> No
     database is neither rebuilt nor touched."""
     workdir = tmp_path / "doctored"
     shutil.copytree(tiny_run, workdir, symlinks=True)
-    trace = sorted((workdir / "results" / "traces").rglob("*.parquet"))[-1]
+    trace = sorted((workdir / TINY_RESULTS / "traces").rglob("*.parquet"))[-1]
     _doctor(trace, trace, "rmse_true", _set(-1, float("inf")))
-    database = workdir / "results" / "gpal.duckdb"
+    database = workdir / TINY_RESULTS / "gpal.duckdb"
     before = _sha256(database)
     result = snakemake(workdir, "-j1", check=False)
     assert result.returncode != 0
-    log = (workdir / "results" / "logs" / "check_traces.log").read_text()
+    log = (workdir / TINY_RESULTS / "logs" / "check_traces.log").read_text()
     relative = str(trace.relative_to(workdir))
     assert f"trace {relative}: column rmse_true has 1 NaN or infinite" in log
     assert _sha256(database) == before
-    assert not (workdir / "results" / "checks" / "traces_ok.txt").exists()
+    assert not (workdir / TINY_RESULTS / "checks" / "traces_ok.txt").exists()

@@ -23,6 +23,8 @@ from gpal.trace_schema import TIMING_COLUMNS
 
 REPO = Path(__file__).resolve().parents[1]
 TINY = "tests/config/tiny.yaml"
+#: The results folder the tiny config names.
+TINY_RESULTS = "results/tiny"
 
 
 def shared_mirror() -> Path:
@@ -84,21 +86,23 @@ def snakemake(
     return result
 
 
-def query(workdir: Path, sql: str) -> pd.DataFrame:
-    """Run SQL against a run's database from the run folder (trace paths are relative)."""
+def query(workdir: Path, sql: str, results: str = TINY_RESULTS) -> pd.DataFrame:
+    """Run SQL against the database of a run's results folder (``results``, default the
+    tiny config's), from the run folder (trace paths are relative)."""
     cwd = os.getcwd()
     os.chdir(workdir)
     try:
-        with duckdb.connect("results/gpal.duckdb", read_only=True) as con:
+        with duckdb.connect(f"{results}/gpal.duckdb", read_only=True) as con:
             return con.execute(sql).df()
     finally:
         os.chdir(cwd)
 
 
-def trace_digest(workdir: Path) -> dict[str, str]:
-    """SHA-256 of every trace's data (all columns but timing ones), keyed by relative path."""
+def trace_digest(workdir: Path, results: str = TINY_RESULTS) -> dict[str, str]:
+    """SHA-256 of every trace's data (all columns but timing ones) in a run's results
+    folder (default the tiny config's), keyed by relative path."""
     digests = {}
-    for path in sorted((workdir / "results" / "traces").rglob("*.parquet")):
+    for path in sorted((workdir / results / "traces").rglob("*.parquet")):
         table = pq.read_table(path)
         table = table.drop_columns([c for c in TIMING_COLUMNS if c in table.column_names])
         frame = table.to_pandas()

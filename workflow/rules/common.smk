@@ -324,6 +324,33 @@ def all_traces():
     return [path for strategy in active_strategies() for path in strategy_trials(strategy)]
 
 
+def run_study_record():
+    """This run's study (gpal.study_record): its trial settings and planned trials."""
+    from gpal.study_record import study_record
+
+    prefix = in_results("traces/")
+    return study_record(config, [path.removeprefix(prefix) for path in all_traces()])
+
+
+def check_results_folder():
+    """Refuse, before any job, a run that would overwrite another study's results."""
+    from gpal.study_record import folder_problem
+
+    try:
+        problem = folder_problem(Path(RESULTS), run_study_record())
+    except ValueError as err:
+        raise config_error(err) from None
+    if problem:
+        raise config_error(problem)
+
+
+def record_study():
+    """Record this run's study in its results folder (when the run starts)."""
+    from gpal.study_record import write_record
+
+    write_record(Path(RESULTS), run_study_record())
+
+
 def trial_settings_json(strategy, surface):
     """The JSON settings of one strategy's trials on one surface: the global trial
     settings, the strategy's own fit, the surface's budget if `surface_budgets` sets one,

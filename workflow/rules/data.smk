@@ -1,10 +1,6 @@
 """Raw inputs (mirror or upstream URL, SHA-256 checked), derived DEMs, gridded surfaces."""
 
 
-onstart:
-    check_raw_sources()
-
-
 rule obtain_raw:
     output:
         raw=RAW,
