@@ -8,7 +8,7 @@ import pandas as pd
 from gpal.figures import curves_by_config
 from gpal.strategies import REGISTRY, declared_configs
 
-BUILT_IN = ("spiral", "boustrophedon", "gpal", "gpal_jump", "gpal_norm")
+BUILT_IN = ("spiral", "boustrophedon", "gpal", "gpal_jump", "gpal_norm", "spiral_thinned")
 
 
 def _curves(configs: list[tuple[str, str]]) -> pd.DataFrame:
@@ -53,3 +53,55 @@ def test_a_configuration_looks_the_same_whatever_else_the_run_holds() -> None:
     alone = look_of([("gpal", "global")], ("gpal", "global"))
     among = look_of(list(declared_configs("gpal", "spiral")), ("gpal", "global"))
     assert alone == among
+
+
+def test_identical_runs_are_one_point_marked_as_such_in_the_box_plots(
+    tmp_path, make_surface, monkeypatch
+) -> None:
+    """Two seeds of a fixed path on a noiseless surface are one run: the box plot shows
+    one point and says "2 identical runs" above the slot instead of an n of 2; a
+    configuration whose seeds differ is drawn run by run."""
+    import duckdb
+    from conftest import CHEAP_FIT
+
+    import gpal.plotting
+    from gpal.database import build_database
+    from gpal.simulate import TrialConfig, run_trial
+    from gpal.storage import write_surface, write_trace
+
+    surface = make_surface(7, noise="none")
+    write_surface(surface, tmp_path / "tiny.parquet")
+    paths = []
+    for strategy, horizon in (("spiral", "1"), ("gpal", "1")):
+        for seed in (0, 1):
+            config = TrialConfig("tiny", strategy, horizon, seed=seed, n0=3, fit=CHEAP_FIT)
+            path = tmp_path / f"{strategy}_{seed}.parquet"
+            trace = run_trial(surface, config)
+            write_trace(trace, path, {**config.as_dict(), "surface_info": surface.describe()})
+            paths.append(path)
+    build_database(paths, [tmp_path / "tiny.parquet"], tmp_path / "gpal.duckdb", min_settled=3)
+    with duckdb.connect(str(tmp_path / "gpal.duckdb")) as con:  # every run converged,
+        con.execute(  # gpal's seeds at the same sample (cheap fits on 49 cells rarely settle)
+            "UPDATE metrics SET converged = true, samples_to_converge = 20, "
+            "distance_to_converge = 2.0 + seed * (strategy = 'gpal')::INT, rmse_at_converge = 0.1"
+        )
+    figures = []
+    monkeypatch.setattr(gpal.plotting, "save_figure", lambda fig, out: figures.append(fig))
+    with duckdb.connect(str(tmp_path / "gpal.duckdb"), read_only=True) as con:
+        summary = con.execute(
+            "SELECT strategy, trials, distinct_runs, converged_trials FROM summary"
+        ).df()
+        gpal.plotting.plot_boxplots(con, "tiny", tmp_path / "box.png")
+    assert dict(zip(summary.strategy, summary.distinct_runs, strict=True)) == {
+        "gpal": 2,
+        "spiral": 1,
+    }
+    samples, distance = figures[0].axes[:2]
+    notes = [t.get_text() for t in samples.texts]
+    assert sum("2 identical runs" in n for n in notes) == 1, notes  # spiral only
+    labels = [t.get_text() for t in samples.get_xticklabels()]
+    for ax in (samples, distance):  # gpal's two runs: two points even where their values tie
+        drawn = [line for line in ax.lines if line.get_marker() == "." and len(line.get_xdata())]
+        points = {int(line.get_xdata()[0]): len(line.get_xdata()) for line in drawn}
+        assert points == {labels.index("spiral 1") + 1: 1, labels.index("gpal 1") + 1: 2}
+    plt.close("all")

@@ -79,13 +79,16 @@ def plot_boxplots(con: duckdb.DuckDBPyConnection, surface: str, out: Path) -> No
 
     Only converged trials have these values, so a configuration that never converged
     is an empty slot, named in the note under the figure; the convergence rate is
-    written above each slot and the boxes take their strategy's colour.
+    written above each slot and the boxes take their strategy's colour. The runs of a
+    configuration whose seeds all gave the same run (a fixed path on a noiseless surface)
+    are one point, marked "identical runs" above the slot rather than counted as n.
     """
     metrics = con.execute(
         "SELECT * FROM metrics WHERE surface = ? ORDER BY strategy, horizon, seed", [surface]
     ).df()
     summary = con.execute(
-        "SELECT strategy, horizon, trials, converged_trials, convergence_rate FROM summary "
+        "SELECT strategy, horizon, trials, distinct_runs, converged_trials, convergence_rate "
+        "FROM summary "
         "WHERE surface = ? ORDER BY strategy, horizon",
         [surface],
     ).df()
@@ -108,13 +111,18 @@ def plot_boxplots(con: duckdb.DuckDBPyConnection, surface: str, out: Path) -> No
         for patch, (strategy, _) in zip(boxes["boxes"], configs, strict=True):
             patch.set_facecolor(strategy_colour(strategy))
             patch.set_alpha(0.6)
-        for k, values in enumerate(data, start=1):  # every trial, so one trial is visible
+        rows = [
+            summary[(summary.strategy == s) & (summary.horizon == h)].iloc[0] for s, h in configs
+        ]
+        identical = [row.trials > 1 and row.distinct_runs == 1 for row in rows]
+        for k, values in enumerate(data, start=1):  # every run, so one run is visible
+            values = values[:1] if identical[k - 1] else values  # identical runs: one point
             ax.plot(np.full(len(values), k), values, ".", color="black", ms=4, zorder=3)
         top = ax.get_ylim()[1]
-        for k, (s, h) in enumerate(configs, start=1):
-            rate = summary.loc[(summary.strategy == s) & (summary.horizon == h), "convergence_rate"]
+        for k, row in enumerate(rows, start=1):
             ax.annotate(
-                f"{100 * float(rate.iloc[0]):.0f}%",
+                f"{100 * float(row.convergence_rate):.0f}%"
+                + (f"\n{row.trials} identical runs" if identical[k - 1] else ""),
                 (k, top),
                 ha="center",
                 va="bottom",

@@ -1,12 +1,15 @@
 -- One row per surface x strategy x horizon: trial count, convergence rate, and the
 -- median and interquartile range of each metric (convergence metrics over converged
--- trials only, since a trial that never settles has none).
+-- trials only, since a trial that never settles has none). distinct_runs counts the
+-- trials that differ in their final RMSE or distance: a fixed path on a noiseless surface
+-- gives one run, whatever the number of seeds.
 CREATE OR REPLACE TABLE summary AS
 SELECT
     surface,
     strategy,
     horizon,
     count(*)                                            AS trials,
+    count(DISTINCT (final_rmse, distance_total))        AS distinct_runs,
     count(*) FILTER (WHERE converged)                   AS converged_trials,
     avg(CASE WHEN converged THEN 1.0 ELSE 0.0 END)      AS convergence_rate,
     median(samples_to_converge)                         AS samples_median,
