@@ -188,7 +188,7 @@ def test_the_reference_line_counts_a_definition_miss_only_where_the_scripts_ran(
     line = reference_line(missed, 12)
     assert "run here (12 trials), miss 1 of the 6 as gpal does" in line
     assert "both reproduce 1 under the scripts' definitions" in line
-    assert "gpal alone misses 2: 1 documented departures" in line and ", 1 open" in line
+    assert "gpal alone misses 2: documented departures 1" in line and ", open 1" in line
     assert "; 2 compare configurations" in line
 
 

@@ -492,8 +492,8 @@ def reference_line(missed: pd.DataFrame, authors_trials: int) -> str:
     return (
         f"The authors' own scripts, run here ({authors_trials} trials), miss {shared} of the "
         f"{len(missed)} as gpal does; both reproduce {alike} under the scripts' definitions; "
-        f"gpal alone misses {departures + differs}: {departures} documented departures "
-        f"(gpal with the scripts' choice reproduces them), {differs} open (docs/reference.md); "
+        f"gpal alone misses {departures + differs}: documented departures {departures} "
+        f"(gpal with the scripts' choices reproduces them), open {differs} (docs/reference.md); "
         f"{int((~ran).sum())} compare configurations or surfaces the scripts were not run on."
     )
 
