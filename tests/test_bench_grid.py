@@ -7,7 +7,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from workflow_runs import TINY, copy_workflow, snakemake_env
+from workflow_runs import TINY, TINY_RESULTS, copy_workflow, snakemake_env
 
 from gpal.benchmarks.grid import busy_cpu_seconds, readme_lines
 from gpal.readme_blocks import replace_block
@@ -41,7 +41,10 @@ def test_bench_grid_records_time_commit_mode_and_trials_of_a_clean_clone(tmp_pat
     readme = tmp_path / "README.md"
     readme.write_text("# x\n<!-- speed:start -->\n- old\n<!-- speed:end -->\nend\n")
     out = tmp_path / "grid.json"
-    done = _bench(repo, out, "--update-readme", str(readme), "--", "--configfile", TINY)
+    done = _bench(
+        repo, out, "--update-readme", str(readme), "--results-dir", TINY_RESULTS,
+        "--", "--configfile", TINY,
+    )  # fmt: skip
     assert done.returncode == 0, done.stderr
     record = json.loads(out.read_text())
     commit = subprocess.run(
