@@ -375,7 +375,7 @@ CASES: dict[str, Case] = {
     ),
     "n0 larger than the budget": Case(
         _trial("--settings-json", '{"n0": 50, "budget_fraction": 0.1}'),
-        ("n0 = 50 exceeds the budget of 45 samples on parabola", "lower n0"),
+        ("n0 = 50 is not below the budget of 45 samples on parabola", "lower n0"),
     ),
     # unwritable outputs
     "trial --out below a regular file": Case(

@@ -61,7 +61,7 @@ def test_budget_samples_fixes_the_budget_whatever_the_fraction(surface7: Surface
 def test_budget_samples_beyond_the_cells_or_below_n0_is_refused(surface7: Surface) -> None:
     with pytest.raises(TrialConfigError, match="budget_samples 50 exceeds the 49 cells"):
         run_trial(surface7, TrialConfig("tiny", "gpal", "1", 0, budget_samples=50))
-    with pytest.raises(TrialConfigError, match=r"n0 = 10 exceeds .* \(budget_samples 8\)"):
+    with pytest.raises(TrialConfigError, match=r"n0 = 10 is not below .* \(budget_samples 8\)"):
         run_trial(surface7, TrialConfig("tiny", "gpal", "1", 0, budget_samples=8))
 
 
@@ -208,8 +208,10 @@ def test_trial_config_rejects_bad_settings(kwargs: dict, error: type, text: str)
 def test_run_trial_refuses_a_mismatched_surface_and_a_too_small_budget(surface7: Surface) -> None:
     with pytest.raises(TrialConfigError, match="surface"):
         run_trial(surface7, TrialConfig("parabola", "gpal", "1", 0))
-    with pytest.raises(TrialConfigError, match="n0 = 10 exceeds the budget of 5"):
+    with pytest.raises(TrialConfigError, match="n0 = 10 is not below the budget of 5"):
         run_trial(surface7, TrialConfig("tiny", "gpal", "1", 0, budget_fraction=0.1))
+    with pytest.raises(TrialConfigError, match="n0 = 5 is not below the budget of 5"):
+        run_trial(surface7, TrialConfig("tiny", "gpal", "1", 0, n0=5, budget_samples=5))
 
 
 def test_progress_reports_every_sample(surface7: Surface) -> None:

@@ -136,3 +136,24 @@ def test_a_study_beside_another_leaves_its_folder_alone_and_a_clash_is_refused(
     )  # fmt: skip
     assert "results/short/gpal.duckdb" in own.stdout
     assert _files(tiny) == before and not (workdir / "results" / "short").exists()
+
+
+def test_a_strategys_own_paper_fit_gets_a_paper_trials_cluster_run_time(tmp_path: Path) -> None:
+    """sbatch -t follows each strategy's own fit mode: gpal set to paper on Townsend asks
+    for gpal.plan.trial_runtime's paper estimate, the fast spiral for the fast one."""
+    from gpal import plan
+    from gpal.surfaces import load_catalog
+
+    workdir = copy_workflow(tmp_path / "run")
+    (workdir / "paper_gpal.yaml").write_text(
+        "results_dir: results/paper_gpal\nsurfaces: [townsend]\nstrategies:\n"
+        "  gpal: {horizons: ['1'], seeds: 1, fit: {mode: paper}}\n"
+        "  spiral: {horizons: ['2'], seeds: 1}\n  boustrophedon: {seeds: 0}\n"
+    )
+    out = snakemake(workdir, "-n", "--configfile", "paper_gpal.yaml", configfile=None).stdout
+    runtimes = dict(re.findall(r"rule (trial_\w+):.*?runtime=(\d+)", out, re.S))
+    budget = plan.surface_budget({"trial": {"budget_fraction": 0.5}}, load_catalog(), "townsend")
+    assert runtimes == {
+        "trial_gpal": str(plan.trial_runtime(budget, "paper")),
+        "trial_spiral": str(plan.trial_runtime(budget, "fast")),
+    }, out[-3000:]

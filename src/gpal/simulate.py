@@ -26,6 +26,7 @@ import pandas as pd
 from gpal.gp.learner import FitRecord, Learner
 from gpal.gp.posterior import GridPosterior
 from gpal.gp.schedule import FitSettings
+from gpal.plan import walk_problem
 from gpal.seeding import stream
 from gpal.settings import sample_budget
 from gpal.signals import SignalTracker
@@ -322,10 +323,10 @@ def run_trial(
             f"budget_samples {n_max} exceeds the {n_valid} cells of {surface.name} (a cell is "
             "never sampled twice): lower it"
         )
-    if strategy.science_driven and config.n0 > n_max:
+    walk = walk_problem(config.n0, n_max) if strategy.science_driven else None
+    if walk:
         raise TrialConfigError(
-            f"n0 = {config.n0} exceeds the budget of {n_max} samples on {surface.name} "
-            f"({budget_rule(config, n_valid)}): lower n0"
+            f"{walk} on {surface.name} ({budget_rule(config, n_valid)}): lower n0"
         )
     rover = _Rover(surface)
     learner = Learner(surface.grid.coords, n_max, config.fit)

@@ -2,6 +2,7 @@
 
 import json
 import os
+import re
 import shlex
 from pathlib import Path
 
@@ -30,94 +31,22 @@ def validate_config(config, surface_names):
         raise SystemExit(str(err)) from None
 
 
-MAX_TRIALS = 100_000
-
-
-def check_declared_horizons(where, strategy, horizons):
-    """Every horizon the config lists for ``strategy`` is one the strategy declares in its
-    ``@register`` (the trials would refuse it); else one line, then exit 1."""
-    from gpal.strategies import REGISTRY, declared_horizons
-
-    for horizon in horizons:
-        if horizon not in REGISTRY[strategy].horizons:
-            raise config_error(
-                f"{where}: {horizon!r} is not a horizon of {strategy}: use its "
-                f"declared horizons {declared_horizons(strategy)}"
-            )
-
-
 def surface_budget(surface):
-    """The sample budget of a trial on ``surface``: its `surface_budgets` entry, else
-    ceil(budget_fraction x cells) (cells counted from the catalog entry alone)."""
-    from gpal.settings import sample_budget
-    from gpal.surfaces import nominal_cells
+    """The sample budget of a trial on ``surface`` (gpal.plan.surface_budget)."""
+    from gpal import plan
 
-    samples = config.get("surface_budgets", {}).get(surface)
-    fraction = config["trial"]["budget_fraction"]
-    return sample_budget(fraction, samples, nominal_cells(CATALOG[surface]))
-
-
-def budget_source(surface):
-    """Where a surface's budget comes from, for messages."""
-    if surface in config.get("surface_budgets", {}):
-        return f"surface_budgets.{surface}"
-    return f"budget_fraction {config['trial']['budget_fraction']}"
+    return plan.surface_budget(config, CATALOG, surface)
 
 
 def check_plan(config):
-    """Checks that need two fields, made before the DAG is built: a horizon the strategy
-    does not take, an initial walk as long as the budget, a stopping rule its parameters
-    cannot build, no trial at all, or more trials than a run can hold. One line, then
-    exit 1."""
-    from gpal.stopping import RULES, StoppingError, make_rule
-    from gpal.strategies import REGISTRY
-    from gpal.surfaces import nominal_cells
+    """The checks that need several fields (gpal.plan.check_plan), before the DAG is
+    built: one line, then exit 1."""
+    from gpal import plan
 
-    n0 = config["trial"]["n0"]
-    for surface, samples in config.get("surface_budgets", {}).items():
-        cells = nominal_cells(CATALOG[surface])
-        if samples > cells:
-            raise config_error(
-                f"surface_budgets.{surface} = {samples} exceeds the {cells} cells of "
-                f"{surface} (a cell is never sampled twice): lower it"
-            )
-    trials = 0
-    for name, entry in config["strategies"].items():
-        trials += len(entry["horizons"]) * entry["seeds"] * len(config["surfaces"])
-        info = REGISTRY.get(name)  # unknown: all_traces() names the missing rule file
-        if info is None or entry["seeds"] == 0:
-            continue
-        check_declared_horizons(f"strategies.{name}.horizons", name, entry["horizons"])
-        if not getattr(info.factory, "science_driven", False):
-            continue
-        for surface in config["surfaces"]:
-            budget = surface_budget(surface)
-            if n0 >= budget:
-                raise config_error(
-                    f"trial.n0 = {n0} is not below the budget of {budget} samples on "
-                    f"{surface} ({budget_source(surface)}): lower n0 or raise the budget"
-                )
-    if "validation" in config:
-        spec = config["validation"]
-        check_declared_horizons("validation.horizons", "gpal", spec["horizons"])
-        if spec.get("shadow"):
-            check_declared_horizons("validation.shadow.horizons", "gpal", spec["shadow"]["horizons"])
-    stop, rules = config["stopping"]["stop"], config["stopping"]["rules"]
     try:
-        for name in RULES if stop is None else [stop]:  # a bad combination, before the DAG
-            make_rule(name, rules)
-    except StoppingError as err:
-        raise config_error(f"stopping: {err}") from None
-    if trials == 0:
-        raise config_error(
-            "no trial left (every strategy has seeds: 0 or no surface is listed): "
-            "give a strategy seeds >= 1"
-        )
-    if trials > MAX_TRIALS:
-        raise config_error(
-            f"{trials} trials in one run is more than {MAX_TRIALS}: fewer seeds, "
-            "horizons or surfaces (or split the study into several configs)"
-        )
+        plan.check_plan(config, CATALOG)
+    except plan.PlanError as err:
+        raise config_error(err) from None
 
 
 def check_config_files():
@@ -352,20 +281,10 @@ def record_study():
 
 
 def trial_settings_json(strategy, surface):
-    """The JSON settings of one strategy's trials on one surface: the global trial
-    settings, the strategy's own fit, the surface's budget if `surface_budgets` sets one,
-    and the stopping rule with the rules' parameters if `stopping.stop` names one (each
-    only then, so that a config without them passes the settings it always did and its
-    trials are not rerun)."""
-    settings = {key: value for key, value in config["trial"].items()}
-    fit = {**config["trial"]["fit"], **config["strategies"].get(strategy, {}).get("fit", {})}
-    settings["fit"] = {key: value for key, value in fit.items() if key != "mode"}
-    if surface in config.get("surface_budgets", {}):
-        settings["budget_samples"] = config["surface_budgets"][surface]
-    stopping = config["stopping"]
-    if stopping["stop"] is not None:
-        settings |= {"stop": stopping["stop"], "stopping": stopping["rules"]}
-    return json.dumps(settings, sort_keys=True)
+    """The JSON settings of one strategy's trials on one surface (gpal.plan.trial_settings)."""
+    from gpal import plan
+
+    return json.dumps(plan.trial_settings(config, strategy, surface), sort_keys=True)
 
 
 def trial_settings(strategy):
@@ -389,23 +308,17 @@ def stopping_settings():
 
 def expected_settings():
     """JSON: each active strategy -> each surface -> the settings its trials there run with
-    (fit.mode included), for `gpal build-db --expect-settings` (a trace run otherwise is
-    refused)."""
-    expected = {}
-    for strategy in active_strategies():
-        expected[strategy] = {}
-        for surface in config["surfaces"]:
-            settings = json.loads(trial_settings_json(strategy, surface))
-            settings["fit"]["mode"] = trial_fit_mode(strategy)
-            expected[strategy][surface] = settings
-    return json.dumps(expected, sort_keys=True)
+    (gpal.plan.expected_settings), for `gpal build-db --expect-settings`."""
+    from gpal import plan
+
+    return json.dumps(plan.expected_settings(config, active_strategies()), sort_keys=True)
 
 
 def trial_fit_mode(strategy):
-    from gpal.gp.schedule import DEFAULT_MODE
+    """The fit mode of a strategy's trials (gpal.plan.fit_mode)."""
+    from gpal import plan
 
-    fit = {**config["trial"]["fit"], **config["strategies"].get(strategy, {}).get("fit", {})}
-    return fit.get("mode", DEFAULT_MODE)
+    return plan.fit_mode(config, strategy)
 
 
 def surface_cells(surface):
@@ -428,17 +341,13 @@ def data_priority(wildcards):
 
 
 def trial_runtime(wildcards, attempt):
-    """Minutes a trial may take on a cluster (sbatch -t), from its fit mode and surface.
+    """Minutes a trial may take on a cluster (sbatch -t), from its surface's budget and
+    its fit mode: a validation trial's `fit` wildcard, else its strategy's
+    (gpal.plan.trial_runtime)."""
+    from gpal import plan
 
-    Paper mode refits at every sample, ~n^3 each: measured ~1 min for the parabola's 221
-    samples on one core, so 3 (221-sample units)^3 minutes (Townsend's 1301 samples: ~10 h);
-    fast mode takes seconds to minutes. A retry doubles it."""
-    from gpal.gp.schedule import DEFAULT_MODE
-
-    mode = getattr(wildcards, "fit", None) or config["trial"]["fit"].get("mode", DEFAULT_MODE)
-    samples = surface_budget(wildcards.surface)
-    minutes = 3 * (samples / 221) ** 3 if mode == "paper" else 5
-    return int(max(10, round(minutes))) * attempt
+    mode = getattr(wildcards, "fit", None) or plan.fit_mode(config, wildcards.strategy)
+    return plan.trial_runtime(surface_budget(wildcards.surface), mode, attempt)
 
 
 def surface_files():
@@ -497,13 +406,15 @@ def strategy_plugin(path):
 
 
 def trace_pattern(strategy):
-    """The trace path pattern of one strategy's trials."""
-    return TRACE.replace("{strategy}", strategy)
+    """The trace path pattern of one strategy's trials: its wildcard `strategy` takes the
+    strategy's name only (so that resources, which see wildcards, know the strategy)."""
+    return TRACE.replace("{strategy}", f"{{strategy,{re.escape(strategy)}}}")
 
 
 def trial_log(strategy):
-    """The log path pattern of one strategy's trials."""
-    return in_results(f"logs/trial_{strategy}/{{surface}}_h{{horizon}}_s{{seed}}.log")
+    """The log path pattern of one strategy's trials (its wildcards: the trace's)."""
+    name = f"{{strategy,{re.escape(strategy)}}}"
+    return in_results(f"logs/trial_{name}/{{surface}}_h{{horizon}}_s{{seed}}.log")
 
 
 wildcard_constraints:

@@ -1,0 +1,85 @@
+"""The plan a config makes (gpal.plan): budgets, fits, trial settings, cluster run times
+and the checks that need several fields, on the default study's config."""
+
+from __future__ import annotations
+
+import copy
+
+import pytest
+import yaml
+from workflow_runs import REPO
+
+from gpal import plan
+from gpal.surfaces import load_catalog
+
+CATALOG = load_catalog()
+
+
+@pytest.fixture
+def config() -> dict:
+    return yaml.safe_load((REPO / "workflow" / "config.yaml").read_text())
+
+
+def test_budgets_come_from_the_fraction_or_the_surfaces_own_entry(config: dict) -> None:
+    assert plan.surface_budget(config, CATALOG, "parabola") == 221  # ceil(0.5 x 441)
+    config["surface_budgets"] = {"parabola": 50}
+    assert plan.surface_budget(config, CATALOG, "parabola") == 50
+    assert plan.budget_source(config, "parabola") == "surface_budgets.parabola"
+    assert plan.budget_source(config, "townsend") == "budget_fraction 0.5"
+
+
+def test_a_strategys_own_fit_mode_sets_its_settings_and_its_cluster_run_time(
+    config: dict,
+) -> None:
+    config["strategies"]["gpal"]["fit"] = {"mode": "paper"}
+    assert plan.fit_mode(config, "gpal") == "paper" and plan.fit_mode(config, "spiral") == "fast"
+    settings = plan.trial_settings(config, "gpal", "parabola")
+    assert "mode" not in settings["fit"] and "budget_samples" not in settings
+    expected = plan.expected_settings(config, ["gpal", "spiral"])
+    assert expected["gpal"]["parabola"]["fit"]["mode"] == "paper"
+    assert expected["spiral"]["parabola"]["fit"]["mode"] == "fast"
+    budget = plan.surface_budget(config, CATALOG, "townsend")
+    paper, fast = plan.trial_runtime(budget, "paper"), plan.trial_runtime(budget, "fast")
+    assert paper > 10 * fast and plan.trial_runtime(budget, "paper", attempt=2) == 2 * paper
+
+
+def test_settings_name_a_budget_and_a_stopping_rule_only_when_the_config_does(
+    config: dict,
+) -> None:
+    plain = plan.trial_settings(config, "gpal", "parabola")
+    assert "stop" not in plain and "stopping" not in plain
+    config["stopping"]["stop"] = "loo_settle"
+    config["surface_budgets"] = {"parabola": 40}
+    settings = plan.trial_settings(config, "gpal", "parabola")
+    assert settings["stop"] == "loo_settle" and settings["budget_samples"] == 40
+    assert "budget_samples" not in plan.trial_settings(config, "gpal", "townsend")
+
+
+def test_the_default_study_plans_192_trials_and_passes(config: dict) -> None:
+    assert plan.trial_count(config) == 192
+    plan.check_plan(config, CATALOG)
+
+
+@pytest.mark.parametrize(
+    ("change", "message"),
+    [
+        (lambda c: c["strategies"]["gpal"].update(horizons=["2"]),
+         "strategies.gpal.horizons: '2' is not a horizon of gpal: use its declared horizons"),
+        (lambda c: c.update(surface_budgets={"parabola": 10}),
+         "trial.n0 = 10 is not below the budget of 10 samples on parabola "
+         "(surface_budgets.parabola): lower n0 or raise the budget"),
+        (lambda c: c.update(surface_budgets={"parabola": 442}),
+         "surface_budgets.parabola = 442 exceeds the 441 cells of parabola"),
+        (lambda c: [entry.update(seeds=0) for entry in c["strategies"].values()],
+         "no trial left"),
+        (lambda c: c["strategies"]["gpal"].update(seeds=20_000), "more than 100000"),
+    ],
+    ids=["horizon", "walk", "budget", "no trial", "too many"],
+)  # fmt: skip
+def test_a_config_that_cannot_run_is_one_line(config: dict, change, message: str) -> None:
+    config = copy.deepcopy(config)
+    change(config)
+    with pytest.raises(plan.PlanError) as raised:
+        plan.check_plan(config, CATALOG)
+    assert str(raised.value).startswith(message) or message in str(raised.value)
+    assert "\n" not in str(raised.value)
