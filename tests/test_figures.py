@@ -105,3 +105,36 @@ def test_identical_runs_are_one_point_marked_as_such_in_the_box_plots(
         points = {int(line.get_xdata()[0]): len(line.get_xdata()) for line in drawn}
         assert points == {labels.index("spiral 1") + 1: 1, labels.index("gpal 1") + 1: 2}
     plt.close("all")
+
+
+def test_an_example_says_best_trial_only_when_its_trial_converged(
+    tmp_path, make_surface, monkeypatch
+) -> None:
+    """The example figure shows the strategy's best trial; where none of its trials
+    converged, its title says it is the lowest final RMSE instead."""
+    import duckdb
+    from conftest import CHEAP_FIT
+
+    import gpal.plotting
+    from gpal.database import build_database
+    from gpal.simulate import TrialConfig, run_trial
+    from gpal.storage import write_surface, write_trace
+
+    surface = make_surface(5)
+    write_surface(surface, tmp_path / "tiny.parquet")
+    config = TrialConfig("tiny", "gpal", "1", seed=0, n0=3, fit=CHEAP_FIT)
+    path = tmp_path / "gpal_0.parquet"
+    trace = run_trial(surface, config)
+    meta = {**config.as_dict(), "surface_info": surface.describe()}
+    write_trace(trace, path, meta, final_posterior=trace.attrs["final_posterior"])
+    build_database([path], [tmp_path / "tiny.parquet"], tmp_path / "gpal.duckdb", min_settled=3)
+    figures = []
+    monkeypatch.setattr(gpal.plotting, "save_figure", lambda fig, out: figures.append(fig))
+    for converged in (False, True):
+        with duckdb.connect(str(tmp_path / "gpal.duckdb")) as con:
+            con.execute("UPDATE metrics SET converged = ?", [converged])
+            gpal.plotting.plot_example(con, "tiny", "gpal", tmp_path / "example.png")
+    titles = [fig._suptitle.get_text() for fig in figures]
+    assert titles[0].endswith("(lowest final RMSE; none of its trials converged)"), titles
+    assert titles[1].endswith("(best trial)"), titles
+    plt.close("all")

@@ -254,7 +254,13 @@ def plot_example(con: duckdb.DuckDBPyConnection, surface: str, strategy: str, ou
     ax.set_ylabel(f"RMSE against the truth{axis_unit(unit)}")
     ax.set_title("d) RMSE vs samples")
     ax.legend(fontsize=7)
-    fig.suptitle(f"{surface}: {strategy}, horizon {horizon}, seed {seed} (best trial)")
+    converged = con.execute(
+        "SELECT converged FROM metrics WHERE surface = ? AND strategy = ? AND horizon = ? "
+        "AND seed = ?",
+        [surface, strategy, horizon, seed],
+    ).fetchone()[0]
+    which = "best trial" if converged else "lowest final RMSE; none of its trials converged"
+    fig.suptitle(f"{surface}: {strategy}, horizon {horizon}, seed {seed} ({which})")
     fig.tight_layout()
     if trace.rmse_true.isna().all():
         add_note(fig, [f"No curves in c) and d): no GP model in the trial's {len(trace)} samples."])
