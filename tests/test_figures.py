@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import matplotlib.pyplot as plt
+import numpy as np
 import pandas as pd
 
 from gpal.figures import curves_by_config
@@ -137,4 +138,72 @@ def test_an_example_says_best_trial_only_when_its_trial_converged(
     titles = [fig._suptitle.get_text() for fig in figures]
     assert titles[0].endswith("(lowest final RMSE; none of its trials converged)"), titles
     assert titles[1].endswith("(best trial)"), titles
+    plt.close("all")
+
+
+def _data_points(ax) -> np.ndarray:
+    """Display coordinates of every plotted point of ``ax`` (lines and scatters)."""
+    points = [line.get_transform().transform(line.get_xydata()) for line in ax.lines]
+    points += [c.get_offset_transform().transform(c.get_offsets()) for c in ax.collections]
+    points = [p for p in points if len(p)]
+    return np.concatenate(points) if points else np.empty((0, 2))
+
+
+def test_every_figure_kind_keeps_its_legends_off_the_data_and_labels_its_axes(
+    tmp_path, make_surface, monkeypatch
+) -> None:
+    """Learning curves, examples and box plots of a small run, checked on the figure
+    objects: no legend covers a plotted point, every data panel names both axes, and no
+    two legend entries look alike."""
+    import duckdb
+    from conftest import CHEAP_FIT
+
+    import gpal.plotting
+    from gpal.database import build_database
+    from gpal.simulate import TrialConfig, run_trial
+    from gpal.storage import write_surface, write_trace
+
+    surface = make_surface(7)
+    write_surface(surface, tmp_path / "tiny.parquet")
+    paths = []
+    for strategy, horizon in (("spiral", "1"), ("gpal", "1"), ("gpal", "global")):
+        config = TrialConfig(  # paths over every cell: no corner of a map is free of data
+            "tiny", strategy, horizon, seed=0, n0=3, budget_samples=49, fit=CHEAP_FIT
+        )
+        trace = run_trial(surface, config)
+        path = tmp_path / f"{strategy}_{horizon}.parquet"
+        meta = {**config.as_dict(), "surface_info": surface.describe()}
+        write_trace(trace, path, meta, final_posterior=trace.attrs.get("final_posterior"))
+        paths.append(path)
+    build_database(paths, [tmp_path / "tiny.parquet"], tmp_path / "gpal.duckdb", min_settled=3)
+    figures = []
+    monkeypatch.setattr(gpal.plotting, "save_figure", lambda fig, out: figures.append(fig))
+    with duckdb.connect(str(tmp_path / "gpal.duckdb"), read_only=True) as con:
+        gpal.plotting.plot_learning_curves(con, "tiny", tmp_path / "c.png")
+        gpal.plotting.plot_example(con, "tiny", "gpal", tmp_path / "e.png")
+        gpal.plotting.plot_example(con, "tiny", "spiral", tmp_path / "s.png")
+        gpal.plotting.plot_boxplots(con, "tiny", tmp_path / "b.png")
+    for fig in figures:
+        fig.canvas.draw()
+        renderer = fig.canvas.get_renderer()
+        panels = [ax for ax in fig.axes if ax.get_label() != "<colorbar>"]
+        legends = [*fig.legends, *(ax.get_legend() for ax in panels if ax.get_legend())]
+        for legend in legends:
+            box = legend.get_window_extent(renderer)
+            for ax in panels:
+                points = _data_points(ax)
+                inside = (
+                    (points[:, 0] > box.x0) & (points[:, 0] < box.x1)
+                    & (points[:, 1] > box.y0) & (points[:, 1] < box.y1)
+                )  # fmt: skip
+                assert not inside.any(), (fig._suptitle.get_text(), ax.get_title())
+            looks = [(h.get_color(), h.get_linestyle()) for h in legend.legend_handles
+                     if hasattr(h, "get_linestyle")]  # fmt: skip
+            assert len(set(looks)) == len(looks), fig._suptitle.get_text()
+        for ax in panels:
+            if len(_data_points(ax)):
+                assert ax.get_xlabel() and ax.get_ylabel(), (
+                    fig._suptitle.get_text(),
+                    ax.get_title(),
+                )
     plt.close("all")

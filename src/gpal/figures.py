@@ -96,7 +96,7 @@ def label_map_axes(ax: plt.Axes, units: str = "km") -> None:
 
 
 def save_figure(
-    fig: plt.Figure, out: Path, dpi: int = 110, bbox_inches: str | None = "tight"
+    fig: plt.Figure, out: Path, dpi: int = 200, bbox_inches: str | None = "tight"
 ) -> None:
     """Save ``fig`` atomically (a killed or full-disk save leaves the old figure), then
     close it; ``bbox_inches=None`` keeps the figure's own size."""
@@ -127,6 +127,16 @@ def add_note(fig: plt.Figure, lines: list[str]) -> None:
     renderer = fig.canvas.get_renderer()
     bottom = fig.get_tightbbox(renderer).y0 / fig.get_figheight()  # inches -> fraction
     fig.text(0.01, bottom - 0.02, "\n".join(lines), ha="left", va="top", fontsize=8)
+
+
+def legend_beside(fig: plt.Figure, ax: plt.Axes, title: str) -> None:
+    """``ax``'s legend outside every panel, right of the figure (its layout must be
+    constrained): a legend never hides a curve or a path."""
+    handles, labels = ax.get_legend_handles_labels()
+    if handles:
+        fig.legend(
+            handles, labels, loc="outside right upper", fontsize=7, title=title, title_fontsize=7
+        )
 
 
 def ordered_configs(frame: pd.DataFrame) -> list[tuple[str, str]]:

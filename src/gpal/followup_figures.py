@@ -9,7 +9,7 @@ from pathlib import Path
 
 import duckdb
 
-from gpal.figures import curves_by_config, save_figure
+from gpal.figures import curves_by_config, legend_beside, save_figure
 
 MEAN_CURVES_SQL = """
 SELECT t.strategy, t.horizon, t.step + 1 AS samples,
@@ -41,7 +41,6 @@ def plot_mean_nrmse_curves(
         ("samples", f"mean distance travelled ({unit})"),
         "mean NRMSE (RMSE / truth range)",
     )
-    if len(curves):
-        axes[1].legend(fontsize=7, ncol=2, title="policy", title_fontsize=7)
+    legend_beside(fig, axes[1], "policy")
     fig.suptitle(f"{surface}: mean NRMSE over seeds")
     save_figure(fig, out)

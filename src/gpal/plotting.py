@@ -20,6 +20,7 @@ from gpal.figures import (
     curves_by_config,
     field_of,
     label_map_axes,
+    legend_beside,
     map_image,
     ordered_configs,
     plt,
@@ -212,7 +213,7 @@ def plot_example(con: duckdb.DuckDBPyConnection, surface: str, strategy: str, ou
         "AND horizon = ? AND seed = ? ORDER BY cell",
         [surface, strategy, horizon, seed],
     ).df()
-    fig, axes = plt.subplots(2, 2, figsize=(10.5, 8.4))
+    fig, axes = plt.subplots(2, 2, figsize=(10.5, 8.4), layout="constrained")
     image, extent = map_image(cells, "truth")
     ax = axes[0, 0]
     shown = ax.imshow(image, origin="lower", extent=extent, cmap="viridis")
@@ -222,7 +223,7 @@ def plot_example(con: duckdb.DuckDBPyConnection, surface: str, strategy: str, ou
     ax.plot(trace.x1.iloc[0], trace.x2.iloc[0], "o", color="orange", ms=6, label="start")
     ax.set_title("a) path over the truth")
     label_map_axes(ax)
-    ax.legend(loc="best", fontsize=7, framealpha=0.8)
+    ax.legend(loc="upper left", bbox_to_anchor=(0.0, -0.14), ncol=2, fontsize=7)  # below it
     ax = axes[0, 1]
     merged = cells.merge(final, on="cell")
     if merged.empty:
@@ -261,7 +262,6 @@ def plot_example(con: duckdb.DuckDBPyConnection, surface: str, strategy: str, ou
     ).fetchone()[0]
     which = "best trial" if converged else "lowest final RMSE; none of its trials converged"
     fig.suptitle(f"{surface}: {strategy}, horizon {horizon}, seed {seed} ({which})")
-    fig.tight_layout()
     if trace.rmse_true.isna().all():
         add_note(fig, [f"No curves in c) and d): no GP model in the trial's {len(trace)} samples."])
     save_figure(fig, out)
@@ -305,8 +305,7 @@ def plot_learning_curves(con: duckdb.DuckDBPyConnection, surface: str, out: Path
         ("samples", "median distance travelled (km)"),
         f"median global RMSE{axis_unit(unit)}",
     )
-    if len(curves):
-        axes[1].legend(fontsize=7, ncol=2, title="strategy, horizon (cells)", title_fontsize=7)
+    legend_beside(fig, axes[1], "strategy, horizon (cells)")
     add_note(
         fig,
         [
