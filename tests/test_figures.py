@@ -207,3 +207,29 @@ def test_every_figure_kind_keeps_its_legends_off_the_data_and_labels_its_axes(
                     ax.get_title(),
                 )
     plt.close("all")
+
+
+def test_a_noisy_surfaces_panel_is_the_field_its_first_seed_reads(tmp_path, make_surface) -> None:
+    """surfaces.png draws a noisy surface as trial seed 0 observes it (not the truth
+    again): the panel's values are that trial's y_obs at every cell it visited."""
+    import duckdb
+    from conftest import CHEAP_FIT
+
+    from gpal.database import build_database
+    from gpal.plotting import observed_field
+    from gpal.simulate import TrialConfig, run_trial
+    from gpal.storage import write_surface, write_trace
+
+    surface = make_surface(7, noise="gaussian")
+    write_surface(surface, tmp_path / "tiny.parquet")
+    config = TrialConfig("tiny", "gpal", "1", seed=0, n0=3, fit=CHEAP_FIT)
+    trace = run_trial(surface, config)
+    path = tmp_path / "gpal_0.parquet"
+    write_trace(trace, path, {**config.as_dict(), "surface_info": surface.describe()})
+    build_database([path], [tmp_path / "tiny.parquet"], tmp_path / "gpal.duckdb", min_settled=3)
+    with duckdb.connect(str(tmp_path / "gpal.duckdb"), read_only=True) as con:
+        cells = con.execute("SELECT * FROM surface_cells ORDER BY cell").df()
+        facts = con.execute("SELECT * FROM surfaces").df().iloc[0]
+    field = observed_field(cells, facts, "tiny", config.base_seed, 0)
+    np.testing.assert_allclose(field[trace.cell.to_numpy()], trace.y_obs.to_numpy())
+    assert not np.allclose(field, cells.truth)

@@ -27,6 +27,9 @@ from gpal.figures import (
     save_figure,
     strategy_colour,
 )
+from gpal.grid import Grid
+from gpal.seeding import stream
+from gpal.surfaces import Surface
 
 #: (column, panel title, axis label, unit); None: the unit of the surface's field.
 BOX_METRICS = (
@@ -42,12 +45,21 @@ def plot_surfaces(con: duckdb.DuckDBPyConnection, out: Path) -> None:
     Each panel is titled with its surface and field; its colour bar gives the field and
     its unit."""
     cells = con.execute("SELECT * FROM surface_cells ORDER BY surface, cell").df()
-    fields = con.execute("SELECT surface, field, field_unit, units FROM surfaces").df()
+    fields = con.execute(
+        "SELECT surface, field, field_unit, units, noise_model, noise_variance FROM surfaces"
+    ).df()
     fields = fields.set_index("surface")
+    seed = con.execute("SELECT min(seed), min(base_seed) FROM trials").fetchone()
     panels: list[tuple[str, pd.DataFrame, str, str]] = []
     for name, group in cells.groupby("surface", sort=True):
-        field, unit = fields.loc[name, "field"], fields.loc[name, "field_unit"]
-        panels.append((f"{name}: {field}", group, "truth", f"{field} ({unit})"))
+        facts = fields.loc[name]
+        field, unit = facts.field, facts.field_unit
+        if facts.noise_model == "none" or not facts.noise_variance:
+            panels.append((f"{name}: {field}", group, "truth", f"{field} ({unit})"))
+            continue
+        group = group.assign(observed=observed_field(group, facts, name, seed[1], seed[0]))
+        title = f"{name}: as trial seed {seed[0]} reads it ({facts.noise_model} noise)"
+        panels.append((title, group, "observed", f"observed {field} ({unit})"))
     lunar = cells[cells["elevation"].notna()]
     if not lunar.empty:
         largest = lunar.groupby("surface").size().idxmax()
@@ -73,6 +85,17 @@ def plot_surfaces(con: duckdb.DuckDBPyConnection, out: Path) -> None:
     for ax in list(axes.flat)[len(panels) :]:
         ax.axis("off")
     save_figure(fig, out)
+
+
+def observed_field(
+    cells: pd.DataFrame, facts: pd.Series, surface: str, base_seed: int, seed: int
+) -> np.ndarray:
+    """The noisy field trial ``seed`` of a noisy surface reads, cell by cell: the truth
+    plus the draw of its noise stream (:meth:`gpal.surfaces.Surface.observed`)."""
+    grid = Grid(np.unique(cells.x1), np.unique(cells.x2))
+    truth = cells.sort_values("cell").truth.to_numpy()
+    field = Surface(surface, grid, truth, facts.noise_model, float(facts.noise_variance))
+    return field.observed(stream(base_seed, surface, seed, "noise"))
 
 
 def plot_boxplots(con: duckdb.DuckDBPyConnection, surface: str, out: Path) -> None:
