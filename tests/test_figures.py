@@ -233,3 +233,11 @@ def test_a_noisy_surfaces_panel_is_the_field_its_first_seed_reads(tmp_path, make
     field = observed_field(cells, facts, "tiny", config.base_seed, 0)
     np.testing.assert_allclose(field[trace.cell.to_numpy()], trace.y_obs.to_numpy())
     assert not np.allclose(field, cells.truth)
+
+
+def test_a_figure_heading_names_a_field_only_where_the_surface_does_not() -> None:
+    from gpal.figures import surface_heading
+
+    assert surface_heading("parabola_noisy", "parabola f(x1, x2)") == "parabola_noisy"
+    assert surface_heading("townsend", "Townsend function f(x1, x2)") == "townsend"
+    assert surface_heading("lunar_6km", "LAMP on/off ratio") == "lunar_6km (LAMP on/off ratio)"

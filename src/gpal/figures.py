@@ -120,6 +120,13 @@ def axis_unit(unit: str) -> str:
     return "" if unit == "dimensionless" else f" ({unit})"
 
 
+def surface_heading(surface: str, field: str) -> str:
+    """A figure's heading for a surface: its name, and its field where the name does not
+    already say it ("lunar_6km (LAMP on/off ratio)", but "parabola_noisy")."""
+    first = field.split()[0].lower() if field.split() else ""
+    return surface if first and first in surface.lower() else f"{surface} ({field})"
+
+
 def add_note(fig: plt.Figure, lines: list[str]) -> None:
     """Write ``lines`` under everything the figure holds: what is missing and why."""
     if not lines:

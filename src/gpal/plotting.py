@@ -26,6 +26,7 @@ from gpal.figures import (
     plt,
     save_figure,
     strategy_colour,
+    surface_heading,
 )
 from gpal.grid import Grid
 from gpal.seeding import stream
@@ -178,7 +179,7 @@ def plot_boxplots(con: duckdb.DuckDBPyConnection, surface: str, out: Path) -> No
         ],
     )
     fig.suptitle(
-        f"{surface} ({field}): converged trials (convergence rate above each slot)",
+        f"{surface_heading(surface, field)}: converged trials (convergence rate above each slot)",
         fontsize=11,
         y=1.03,
     )
@@ -337,5 +338,5 @@ def plot_learning_curves(con: duckdb.DuckDBPyConnection, surface: str, out: Path
             for r in missing.itertuples()
         ],
     )
-    fig.suptitle(f"{surface} ({field}): median learning curves over seeds")
+    fig.suptitle(f"{surface_heading(surface, field)}: median learning curves over seeds")
     save_figure(fig, out)
