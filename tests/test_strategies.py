@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 import re
+import time
 from collections.abc import Callable, Iterator
 from dataclasses import replace
 from pathlib import Path
@@ -734,6 +735,8 @@ def test_the_readmes_random_walk_meets_the_contract_and_follows_the_seed(
 
 #: Plugin strategies that break the rules, one way each.
 FAULTY_PLUGIN = """
+import time
+
 import numpy as np
 
 from gpal.strategies import JumpToTarget, StepView, register
@@ -778,6 +781,16 @@ class Float(Faulty):
         return 3.0
 
 
+@register("faulty_slow", horizons=("1",))
+class Slow(Faulty):
+    def next_cell(self, view: StepView):
+        while True:  # never returns, and swallows every Exception on its way
+            try:
+                time.sleep(1)
+            except Exception:
+                pass
+
+
 @register("faulty_nan_scores", horizons=("1",))
 class NanScores(JumpToTarget):
     def score(self, view: StepView, cells):
@@ -788,7 +801,7 @@ class NanScores(JumpToTarget):
 @pytest.mark.parametrize(
     ("strategy", "message"),
     [
-        ("faulty_raises", r"raised KeyError: 'no such cell' at step 3, line 18 of .*faulty\.py"),
+        ("faulty_raises", r"raised KeyError: 'no such cell' at step 3, line 20 of .*faulty\.py"),
         ("faulty_visited", r"at step 1 returned cell 0, which is visited"),
         ("faulty_outside", r"at step 0 returned cell 49, outside the grid's cells 0\.\.48"),
         ("faulty_negative", r"at step 0 returned cell -1, outside the grid's cells"),
@@ -814,6 +827,31 @@ def test_a_plugin_that_breaks_the_rules_is_named_in_one_line(
         with pytest.raises(StrategyFaultError, match=message) as failure:
             run_trial(make_surface(7), config)
         assert "\n" not in str(failure.value) and f"plugin file {path}" in str(failure.value)
+    finally:
+        for name in set(REGISTRY) - before:
+            del REGISTRY[name]
+
+
+def test_a_plugin_that_never_chooses_is_stopped_by_the_step_time_limit(
+    tmp_path: Path, make_surface: Callable[..., Surface], cheap_fit: FitSettings
+) -> None:
+    """A plugin whose next_cell never returns (and catches every Exception) is stopped
+    after ``step_seconds`` with one line naming it, the step and the limit."""
+    from gpal.simulate import StrategyFaultError
+
+    path = tmp_path / "faulty.py"
+    path.write_text(FAULTY_PLUGIN)
+    before = set(REGISTRY)
+    try:
+        load_plugin(path)
+        config = TrialConfig("tiny", "faulty_slow", "1", seed=1, n0=5, fit=cheap_fit)
+        started = time.monotonic()
+        with pytest.raises(StrategyFaultError) as failure:
+            run_trial(make_surface(7), config, step_seconds=0.3)
+        assert time.monotonic() - started < 10
+        message = str(failure.value)
+        assert "\n" not in message and f"plugin file {path}" in message
+        assert "took more than 0.3 s to choose a cell at step 0" in message
     finally:
         for name in set(REGISTRY) - before:
             del REGISTRY[name]

@@ -5,6 +5,10 @@ additionalProperties: false
 required:
   [results_dir, report_sections, raw_files, derived_dems, surfaces, noise_model, trial, strategies, metrics, stopping]
 properties:
+  plugin_step_seconds:
+    type: number
+    minimum: 0
+    description: "seconds a plugin strategy may take to choose a cell (default gpal.strategies.plugins.STEP_SECONDS; 0: no limit)"
   results_dir:
     type: string
     description: folder (relative to the repository) of every rule's outputs and logs

@@ -15,9 +15,12 @@ from __future__ import annotations
 import copy
 import math
 import numbers
+import signal
+import threading
 import time
 import traceback
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
@@ -32,7 +35,7 @@ from gpal.settings import sample_budget
 from gpal.signals import SignalTracker
 from gpal.stopping import TruthFreeTrace, make_rule
 from gpal.strategies import StepView, Strategy, make_strategy, parse_horizon
-from gpal.strategies.plugins import plugin_file
+from gpal.strategies.plugins import STEP_SECONDS, plugin_file
 from gpal.surfaces import Surface
 
 Progress = Callable[[int, int], None]
@@ -257,17 +260,52 @@ def _origin(strategy: object) -> str:
     return f"plugin file {path}" if path is not None else f"module {type(strategy).__module__}"
 
 
-def decide(strategy: Strategy, view: StepView, step: int) -> int | None:
-    """The strategy's next cell, checked: an exception it raises in a plugin file, or a
-    choice that is not an unvisited cell of the grid (visited, out of range, negative,
-    not an integer), is a one-line :class:`StrategyFaultError` naming the strategy, its file
-    and line, the step and the value. An exception of a built-in strategy is a gpal
-    defect and keeps its traceback."""
-    name = f"strategy {strategy.name} ({_origin(strategy)})"
+class _StepTimeout(BaseException):
+    """Raised inside a plugin that overran its step (a BaseException, so that the
+    plugin's own ``except Exception`` cannot swallow it)."""
+
+
+@contextmanager
+def _time_limit(seconds: float) -> Iterator[None]:
+    """Interrupt the block after ``seconds`` of wall time (SIGALRM; not at all off the
+    main thread, where signals cannot be set, or with ``seconds`` <= 0)."""
+    if seconds <= 0 or threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def overrun(signum: int, frame: object) -> None:
+        raise _StepTimeout
+
+    previous = signal.signal(signal.SIGALRM, overrun)
+    signal.setitimer(signal.ITIMER_REAL, seconds)
     try:
-        cell = strategy.next_cell(view)
+        yield
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGALRM, previous)
+
+
+def decide(
+    strategy: Strategy, view: StepView, step: int, step_seconds: float = STEP_SECONDS
+) -> int | None:
+    """The strategy's next cell, checked: an exception it raises in a plugin file, a
+    plugin that takes more than ``step_seconds`` to choose, or a choice that is not an
+    unvisited cell of the grid (visited, out of range, negative, not an integer), is a
+    one-line :class:`StrategyFaultError` naming the strategy, its file and line, the
+    step and the value. An exception of a built-in strategy is a gpal defect and keeps
+    its traceback."""
+    name = f"strategy {strategy.name} ({_origin(strategy)})"
+    plugin = plugin_file(type(strategy).__module__) is not None
+    try:
+        with _time_limit(step_seconds if plugin else 0.0):
+            cell = strategy.next_cell(view)
+    except _StepTimeout:
+        raise StrategyFaultError(
+            f"{name} took more than {step_seconds:g} s to choose a cell at step {step}: fix "
+            "the strategy (or raise plugin_step_seconds)"
+        ) from None
     except Exception as err:
-        if plugin_file(type(strategy).__module__) is None:
+        if not plugin:
             raise
         frames = [f for f in traceback.extract_tb(err.__traceback__) if f.filename != __file__]
         line = f", line {frames[-1].lineno} of {frames[-1].filename}" if frames else ""
@@ -295,6 +333,7 @@ def run_trial(
     config: TrialConfig,
     progress: Progress | None = None,
     observer: Observer | None = None,
+    step_seconds: float = STEP_SECONDS,
 ) -> pd.DataFrame:
     """Run one trial and return its trace, one row per sample (see ``trace_schema.TRACE_SCHEMA``).
 
@@ -302,7 +341,8 @@ def run_trial(
     variance falls below ``variance_stop``, or the stopping rule ``config.stop`` fires on
     the truth-free columns of the rows so far; the last row's ``stop_reason`` says which.
     ``observer``, if given, is called after every model update (benchmarks use it to
-    compare other fits on the same data); it cannot change the trial.
+    compare other fits on the same data); it cannot change the trial. A plugin strategy
+    may take ``step_seconds`` to choose each cell (:func:`decide`).
     """
     if config.surface != surface.name:
         raise TrialConfigError(
@@ -346,7 +386,8 @@ def run_trial(
             else:
                 cell = rover.random_walk_step(walk_rng)
         else:
-            chosen = decide(strategy, rover.view(horizon, posterior, strategy_rng), n)
+            view = rover.view(horizon, posterior, strategy_rng)
+            chosen = decide(strategy, view, n, step_seconds)
             if chosen is None:
                 stop_reason = "path_end"
                 break

@@ -394,15 +394,17 @@ def active_strategies():
 
 def strategy_plugin(path):
     """The `plugin` param of a trial rule whose strategy is a plugin file (README 'Adding a
-    strategy'): ``--plugin PATH``. The file is imported here as well, so that the config
-    check knows the strategy and its declared horizons before any job runs."""
+    strategy'): ``--plugin PATH``, and ``--step-seconds`` when the config sets
+    `plugin_step_seconds`. The file is imported here as well, so that the config check
+    knows the strategy and its declared horizons before any job runs."""
     from gpal.strategies import StrategyError, load_plugin
 
     try:
         load_plugin(path)
     except StrategyError as err:
         raise SystemExit(str(err)) from None
-    return f"--plugin {shlex.quote(path)}"
+    limit = config.get("plugin_step_seconds")
+    return f"--plugin {shlex.quote(path)}" + (f" --step-seconds {limit}" if limit is not None else "")
 
 
 def trace_pattern(strategy):

@@ -171,7 +171,13 @@ def cmd_trial(args: argparse.Namespace) -> None:
 
         shadow = ShadowFits(surface, fit, args.shadow_every, progress=said)
     cpu, wall = time.process_time(), time.perf_counter()
-    trace = run_trial(surface, config, progress=_ProgressLine(label, fit.mode), observer=shadow)
+    trace = run_trial(
+        surface,
+        config,
+        progress=_ProgressLine(label, fit.mode),
+        observer=shadow,
+        step_seconds=args.step_seconds,
+    )
     timing = {"cpu_seconds": time.process_time() - cpu, "wall_seconds": time.perf_counter() - wall}
     if shadow is not None:
         from gpal.storage import write_table
@@ -229,6 +235,7 @@ def add_trial(sub: Subcommands) -> None:
     """`gpal trial`: one (surface, strategy, horizon, seed) trial."""
     from gpal.stopping import RULES
     from gpal.strategies import REGISTRY
+    from gpal.strategies.plugins import STEP_SECONDS
 
     trial = sub.add_parser("trial", help="run one (surface, strategy, horizon, seed) trial")
     _add_surface_args(trial)
@@ -246,6 +253,13 @@ def add_trial(sub: Subcommands) -> None:
     )
     trial.add_argument(
         "--plugin", action="append", default=[], help="Python file registering a strategy"
+    )
+    trial.add_argument(
+        "--step-seconds",
+        type=float,
+        default=STEP_SECONDS,
+        help=f"seconds a plugin strategy may take to choose a cell (default {STEP_SECONDS:g}; "
+        "0: no limit)",
     )
     trial.add_argument(
         "--shadow-every",

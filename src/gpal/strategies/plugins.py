@@ -12,6 +12,10 @@ from pathlib import Path
 
 from gpal.strategies.base import REGISTRY, StrategyError
 
+#: The seconds a plugin strategy may take to choose one cell (``gpal trial
+#: --step-seconds``, config ``plugin_step_seconds``; 0: no limit).
+STEP_SECONDS = 60.0
+
 #: Plugin files imported so far (resolved path -> the strategies each registered), so
 #: that naming a file twice in one process imports it once.
 _LOADED: dict[Path, tuple[str, ...]] = {}
