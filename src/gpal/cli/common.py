@@ -9,6 +9,9 @@ from pathlib import Path
 from typing import NoReturn
 
 EXIT_USAGE = 2
+#: The default study's database: what every command reads unless told otherwise (the
+#: default config's results_dir, workflow/config.yaml).
+DEFAULT_DATABASE = "results/gpal.duckdb"
 
 #: What ``add_subparsers`` returns: each topic module adds its subcommands to it.
 Subcommands = argparse._SubParsersAction

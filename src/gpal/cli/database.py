@@ -7,7 +7,7 @@ import json
 import sys
 from pathlib import Path
 
-from gpal.cli.common import Subcommands, check_writable, fail
+from gpal.cli.common import DEFAULT_DATABASE, Subcommands, check_writable, fail
 
 
 def cmd_build_db(args: argparse.Namespace) -> None:
@@ -133,9 +133,7 @@ def add_query(sub: Subcommands) -> None:
     )
     query.add_argument("sql", nargs="?", help="the SQL (or use --file)")
     query.add_argument("--file", help="file holding the SQL; the last statement's result is shown")
-    query.add_argument(
-        "--database", default="results/gpal.duckdb", help="default results/gpal.duckdb"
-    )
+    query.add_argument("--database", default=DEFAULT_DATABASE, help=f"default {DEFAULT_DATABASE}")
     query.add_argument(
         "--format",
         choices=("table", "csv", "parquet"),

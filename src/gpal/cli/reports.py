@@ -8,7 +8,7 @@ import json
 import sys
 from pathlib import Path
 
-from gpal.cli.common import Subcommands, check_writable, fail
+from gpal.cli.common import DEFAULT_DATABASE, Subcommands, check_writable, fail
 
 
 def cmd_plot(args: argparse.Namespace) -> None:
@@ -178,7 +178,7 @@ def add_animate(sub: Subcommands) -> None:
         "animate",
         help="render trials as GIFs: path, posterior mean and variance, RMSE per sample",
     )
-    animate.add_argument("--database", default="results/gpal.duckdb")
+    animate.add_argument("--database", default=DEFAULT_DATABASE)
     animate.add_argument("--surface", required=True)
     animate.add_argument("--strategy", nargs="+", required=True, help="one GIF per strategy")
     animate.add_argument("--out", nargs="+", required=True, help="GIF file(s), one per strategy")
@@ -198,7 +198,7 @@ def add_animate(sub: Subcommands) -> None:
 def add_report(sub: Subcommands) -> None:
     """`gpal report`."""
     report = sub.add_parser("report", help="the reproduction report (claims vs our results)")
-    report.add_argument("--database", default="results/gpal.duckdb")
+    report.add_argument("--database", default=DEFAULT_DATABASE)
     report.add_argument("--out", default="results/reproduction.md")
     report.add_argument("--csv", help="the claims as CSV (default: beside --out, NAME.csv)")
     report.add_argument(
@@ -236,7 +236,7 @@ def add_followup(sub: Subcommands) -> None:
     followup = sub.add_parser(
         "followup", help="the follow-up study's section (arXiv 2411.00137) from the database"
     )
-    followup.add_argument("--database", default="results/gpal.duckdb")
+    followup.add_argument("--database", default=DEFAULT_DATABASE)
     followup.add_argument("--out", required=True, help="Markdown section to write")
     followup.add_argument("--csv", required=True, help="the findings as CSV")
     followup.add_argument("--headline", required=True, help="its headline lines")
@@ -261,7 +261,7 @@ def add_stopping(sub: Subcommands) -> None:
     stopping = sub.add_parser(
         "stopping", help="every stopping rule on every trace of the database, against the truth"
     )
-    stopping.add_argument("--database", default="results/gpal.duckdb")
+    stopping.add_argument("--database", default=DEFAULT_DATABASE)
     stopping.add_argument(
         "--settings-json", help="JSON: the config's stopping section (rules, evaluation)"
     )
