@@ -102,6 +102,17 @@ def _surface_tables(paths: Sequence[Path]) -> tuple[pd.DataFrame, pd.DataFrame, 
     return pd.DataFrame(facts_rows), pd.concat(cells, ignore_index=True), facts
 
 
+#: The types of the trials columns that every trial of a run may leave null (no stopping
+#: rule, no timing, no git checkout), so that none is NULL-typed in the database.
+TRIAL_TYPES = {
+    "variance_stop": "float64",
+    "stop_rule": "string",
+    "loop_cpu_seconds": "float64",
+    "gpal_version": "string",
+    "git_commit": "string",
+}
+
+
 def _trial_row(path: Path, meta: dict) -> dict[str, object]:
     config = meta.get("gpal.trial_config", {})
     fit = config.get("fit", {})
@@ -252,8 +263,8 @@ def build_database(
         raise TraceError("no trace files were given: check the config's strategies and surfaces")
     tables = {
         "surfaces": surfaces,
-        "surface_cells": cells,
-        "trials": pd.DataFrame(trials),
+        "surface_cells": cells.astype({"elevation": "float64"}),
+        "trials": pd.DataFrame(trials).astype(TRIAL_TYPES),
         "metrics": metrics_table(metric_rows),
         "final_predictions": pd.concat(finals, ignore_index=True) if finals else None,
         "build": build_row(),

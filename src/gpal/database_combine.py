@@ -19,6 +19,7 @@ from pathlib import Path
 
 import duckdb
 
+from gpal.column_docs import describe
 from gpal.database_read import DatabaseError
 from gpal.database_write import STORAGE_VERSION, database_file
 from gpal.trace_schema import GPAL, KEY_COLUMNS
@@ -127,6 +128,7 @@ def combine_databases(databases: Sequence[Path], out: Path) -> dict[str, int]:
                 )
             for alias in aliases:
                 con.execute(f"DETACH {alias}")
+            describe(con)
             counts = _counts(con)
             con.execute("CHECKPOINT")
         with duckdb.connect(str(tmp), read_only=True) as con:

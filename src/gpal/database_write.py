@@ -26,6 +26,7 @@ import duckdb
 import pandas as pd
 import pyarrow as pa
 
+from gpal.column_docs import describe
 from gpal.database_read import DatabaseError, database_error
 from gpal.files import commit, temporary_name, write_error
 from gpal.horizons import HORIZON_TYPE, horizon_order
@@ -75,6 +76,7 @@ def write_verified(tables: dict[str, pd.DataFrame | None], traces: list[Path], o
             con.execute(sql("summary.sql"))
             con.execute(sql("compat.sql"))
             con.execute(sql("followup.sql"))
+            describe(con)
             counts = _row_counts(con)
             con.execute("CHECKPOINT")
         with duckdb.connect(str(tmp), read_only=True) as con:
