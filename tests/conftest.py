@@ -78,6 +78,27 @@ def tiny_trace(make_surface: SurfaceFactory) -> tuple[Surface, TrialConfig, pd.D
     return surface, config, run_trial(surface, config)
 
 
+def small_database(
+    root: Path, surface: Surface, configs: list[TrialConfig]
+) -> tuple[Path, list[pd.DataFrame]]:
+    """``root/gpal.duckdb`` of one trial per config on ``surface`` (each trace with its
+    final map, as `gpal trial` writes it), and the traces."""
+    from gpal.database import build_database
+    from gpal.storage import write_surface, write_trace
+
+    write_surface(surface, root / "tiny.parquet")
+    paths, traces = [], []
+    for k, config in enumerate(configs):
+        trace = run_trial(surface, config)
+        path = root / f"trace_{k}.parquet"
+        meta = {**config.as_dict(), "surface_info": surface.describe()}
+        write_trace(trace, path, meta, final_posterior=trace.attrs.get("final_posterior"))
+        paths.append(path)
+        traces.append(trace)
+    build_database(paths, [root / "tiny.parquet"], root / "gpal.duckdb", min_settled=3)
+    return root / "gpal.duckdb", traces
+
+
 @pytest.fixture(scope="session")
 def tiny_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """One complete `snakemake -j2` run of the tiny config, shared by every pipeline test

@@ -8,31 +8,22 @@ from pathlib import Path
 
 import duckdb
 import pytest
-from conftest import CHEAP_FIT
+from conftest import CHEAP_FIT, small_database
 from workflow_runs import REPO
 
 from gpal.column_docs import TABLES, column_lines
-from gpal.database import build_database
-from gpal.simulate import TrialConfig, run_trial
-from gpal.storage import write_surface, write_trace
+from gpal.simulate import TrialConfig
 
 
 @pytest.fixture(scope="module")
 def database(tmp_path_factory: pytest.TempPathFactory, make_surface) -> Path:
     """A database of two short trials (a GP strategy and a science-blind path)."""
-    root = tmp_path_factory.mktemp("columns")
-    surface = make_surface(5)
-    write_surface(surface, root / "tiny.parquet")
-    paths = []
-    for strategy, horizon in (("gpal", "1"), ("spiral", "1")):
-        config = TrialConfig("tiny", strategy, horizon, seed=0, n0=3, fit=CHEAP_FIT)
-        trace = run_trial(surface, config)
-        path = root / f"{strategy}.parquet"
-        meta = {**config.as_dict(), "surface_info": surface.describe()}
-        write_trace(trace, path, meta, final_posterior=trace.attrs.get("final_posterior"))
-        paths.append(path)
-    build_database(paths, [root / "tiny.parquet"], root / "gpal.duckdb", min_settled=3)
-    return root / "gpal.duckdb"
+    configs = [
+        TrialConfig("tiny", strategy, horizon, seed=0, n0=3, fit=CHEAP_FIT)
+        for strategy, horizon in (("gpal", "1"), ("spiral", "1"))
+    ]
+    database, _ = small_database(tmp_path_factory.mktemp("columns"), make_surface(5), configs)
+    return database
 
 
 def test_every_table_view_and_column_of_the_database_is_described_in_it(database: Path) -> None:
@@ -82,12 +73,12 @@ def test_the_docs_list_the_columns_as_described_in_code(doc: str) -> None:
 def test_trace_files_reads_the_files_and_fails_on_a_missing_one(database: Path) -> None:
     """The view reads the trace files by the paths they had at build time (documented in
     docs/database.md); without them it fails, naming the file, while traces still answers."""
-    moved = database.parent / "gpal.parquet.moved"
-    (database.parent / "gpal.parquet").rename(moved)
+    moved = database.parent / "trace_0.parquet.moved"
+    (database.parent / "trace_0.parquet").rename(moved)
     try:
         with duckdb.connect(str(database), read_only=True) as con:
             assert con.execute("SELECT count(*) FROM traces").fetchone()[0] > 0
-            with pytest.raises(duckdb.IOException, match=r"gpal\.parquet"):
+            with pytest.raises(duckdb.IOException, match=r"trace_0\.parquet"):
                 con.execute("SELECT count(*) FROM trace_files").fetchone()
     finally:
-        moved.rename(database.parent / "gpal.parquet")
+        moved.rename(database.parent / "trace_0.parquet")

@@ -63,24 +63,17 @@ def test_identical_runs_are_one_point_marked_as_such_in_the_box_plots(
     one point and says "2 identical runs" above the slot instead of an n of 2; a
     configuration whose seeds differ is drawn run by run."""
     import duckdb
-    from conftest import CHEAP_FIT
+    from conftest import CHEAP_FIT, small_database
 
     import gpal.plotting
-    from gpal.database import build_database
-    from gpal.simulate import TrialConfig, run_trial
-    from gpal.storage import write_surface, write_trace
+    from gpal.simulate import TrialConfig
 
-    surface = make_surface(7, noise="none")
-    write_surface(surface, tmp_path / "tiny.parquet")
-    paths = []
-    for strategy, horizon in (("spiral", "1"), ("gpal", "1")):
-        for seed in (0, 1):
-            config = TrialConfig("tiny", strategy, horizon, seed=seed, n0=3, fit=CHEAP_FIT)
-            path = tmp_path / f"{strategy}_{seed}.parquet"
-            trace = run_trial(surface, config)
-            write_trace(trace, path, {**config.as_dict(), "surface_info": surface.describe()})
-            paths.append(path)
-    build_database(paths, [tmp_path / "tiny.parquet"], tmp_path / "gpal.duckdb", min_settled=3)
+    configs = [
+        TrialConfig("tiny", strategy, horizon, seed=seed, n0=3, fit=CHEAP_FIT)
+        for strategy, horizon in (("spiral", "1"), ("gpal", "1"))
+        for seed in (0, 1)
+    ]
+    small_database(tmp_path, make_surface(7, noise="none"), configs)
     with duckdb.connect(str(tmp_path / "gpal.duckdb")) as con:  # every run converged,
         con.execute(  # gpal's seeds at the same sample (cheap fits on 49 cells rarely settle)
             "UPDATE metrics SET converged = true, samples_to_converge = 20, "
@@ -114,21 +107,13 @@ def test_an_example_says_best_trial_only_when_its_trial_converged(
     """The example figure shows the strategy's best trial; where none of its trials
     converged, its title says it is the lowest final RMSE instead."""
     import duckdb
-    from conftest import CHEAP_FIT
+    from conftest import CHEAP_FIT, small_database
 
     import gpal.plotting
-    from gpal.database import build_database
-    from gpal.simulate import TrialConfig, run_trial
-    from gpal.storage import write_surface, write_trace
+    from gpal.simulate import TrialConfig
 
-    surface = make_surface(5)
-    write_surface(surface, tmp_path / "tiny.parquet")
     config = TrialConfig("tiny", "gpal", "1", seed=0, n0=3, fit=CHEAP_FIT)
-    path = tmp_path / "gpal_0.parquet"
-    trace = run_trial(surface, config)
-    meta = {**config.as_dict(), "surface_info": surface.describe()}
-    write_trace(trace, path, meta, final_posterior=trace.attrs["final_posterior"])
-    build_database([path], [tmp_path / "tiny.parquet"], tmp_path / "gpal.duckdb", min_settled=3)
+    small_database(tmp_path, make_surface(5), [config])
     figures = []
     monkeypatch.setattr(gpal.plotting, "save_figure", lambda fig, out: figures.append(fig))
     for converged in (False, True):
@@ -156,26 +141,16 @@ def test_every_figure_kind_keeps_its_legends_off_the_data_and_labels_its_axes(
     objects: no legend covers a plotted point, every data panel names both axes, and no
     two legend entries look alike."""
     import duckdb
-    from conftest import CHEAP_FIT
+    from conftest import CHEAP_FIT, small_database
 
     import gpal.plotting
-    from gpal.database import build_database
-    from gpal.simulate import TrialConfig, run_trial
-    from gpal.storage import write_surface, write_trace
+    from gpal.simulate import TrialConfig
 
-    surface = make_surface(7)
-    write_surface(surface, tmp_path / "tiny.parquet")
-    paths = []
-    for strategy, horizon in (("spiral", "1"), ("gpal", "1"), ("gpal", "global")):
-        config = TrialConfig(  # paths over every cell: no corner of a map is free of data
-            "tiny", strategy, horizon, seed=0, n0=3, budget_samples=49, fit=CHEAP_FIT
-        )
-        trace = run_trial(surface, config)
-        path = tmp_path / f"{strategy}_{horizon}.parquet"
-        meta = {**config.as_dict(), "surface_info": surface.describe()}
-        write_trace(trace, path, meta, final_posterior=trace.attrs.get("final_posterior"))
-        paths.append(path)
-    build_database(paths, [tmp_path / "tiny.parquet"], tmp_path / "gpal.duckdb", min_settled=3)
+    configs = [  # paths over every cell: no corner of a map is free of data
+        TrialConfig("tiny", strategy, horizon, seed=0, n0=3, budget_samples=49, fit=CHEAP_FIT)
+        for strategy, horizon in (("spiral", "1"), ("gpal", "1"), ("gpal", "global"))
+    ]
+    small_database(tmp_path, make_surface(7), configs)
     figures = []
     monkeypatch.setattr(gpal.plotting, "save_figure", lambda fig, out: figures.append(fig))
     with duckdb.connect(str(tmp_path / "gpal.duckdb"), read_only=True) as con:
@@ -213,20 +188,13 @@ def test_a_noisy_surfaces_panel_is_the_field_its_first_seed_reads(tmp_path, make
     """surfaces.png draws a noisy surface as trial seed 0 observes it (not the truth
     again): the panel's values are that trial's y_obs at every cell it visited."""
     import duckdb
-    from conftest import CHEAP_FIT
+    from conftest import CHEAP_FIT, small_database
 
-    from gpal.database import build_database
     from gpal.plotting import observed_field
-    from gpal.simulate import TrialConfig, run_trial
-    from gpal.storage import write_surface, write_trace
+    from gpal.simulate import TrialConfig
 
-    surface = make_surface(7, noise="gaussian")
-    write_surface(surface, tmp_path / "tiny.parquet")
     config = TrialConfig("tiny", "gpal", "1", seed=0, n0=3, fit=CHEAP_FIT)
-    trace = run_trial(surface, config)
-    path = tmp_path / "gpal_0.parquet"
-    write_trace(trace, path, {**config.as_dict(), "surface_info": surface.describe()})
-    build_database([path], [tmp_path / "tiny.parquet"], tmp_path / "gpal.duckdb", min_settled=3)
+    _, (trace,) = small_database(tmp_path, make_surface(7, noise="gaussian"), [config])
     with duckdb.connect(str(tmp_path / "gpal.duckdb"), read_only=True) as con:
         cells = con.execute("SELECT * FROM surface_cells ORDER BY cell").df()
         facts = con.execute("SELECT * FROM surfaces").df().iloc[0]
