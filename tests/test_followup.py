@@ -82,7 +82,7 @@ def test_the_authors_scripts_decide_whose_miss_it_is() -> None:
     squared = _results({ONE: {"d_c": 0.5}, TWO: {"d_c_sq": 0.2}})  # theirs, with D4 only
     theirs = evaluate(ours, squared).set_index("finding").loc[claim.text]
     assert theirs.cause == GPAL_DIFFERS and "(reproduced)" in theirs.authors
-    assert "on gpal's trials: design" in theirs.evidence  # D15 explains gpal's miss
+    assert "on gpal's trials as run: design" in theirs.evidence  # D15 explains gpal's miss
 
 
 def test_a_miss_both_implementations_reproduce_under_one_definition_is_definition() -> None:

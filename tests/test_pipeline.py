@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import re
 import shlex
+import shutil
 import textwrap
 from pathlib import Path
 
@@ -130,9 +131,18 @@ def test_second_run_has_nothing_to_do(tiny_run):
 
 
 def test_changing_one_strategy_reruns_only_its_trials(tiny_run, tmp_path):
+    """Another setting for one strategy is another study, refused in the study's folder
+    (gpal.study_record); once its record is removed, as the refusal says, only that
+    strategy's trials are planned again."""
+    workdir = tmp_path / "run"
+    shutil.copytree(tiny_run, workdir, symlinks=True)  # the shared run stays untouched
     override = tmp_path / "override.yaml"
     override.write_text("strategies:\n  gpal_jump:\n    fit: {warm_iterations: 7}\n")
-    result = snakemake(tiny_run, "-n", "--configfile", TINY, str(override), configfile=None)
+    args = ("-n", "--configfile", TINY, str(override))
+    refused = snakemake(workdir, *args, configfile=None, check=False)
+    assert refused.returncode == 1 and "strategy_fit.gpal_jump.warm_iterations" in refused.stderr
+    (workdir / TINY_RESULTS / "study.json").unlink()
+    result = snakemake(workdir, *args, configfile=None)
     trials = {r: n for r, n in job_counts(result.stdout).items() if r.startswith("trial_")}
     assert trials == {"trial_gpal_jump": 2}  # 1 horizon x 1 seed x 2 surfaces
 

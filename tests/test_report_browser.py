@@ -4,7 +4,7 @@ Selenium, as a reader would open it.
 The page must load and open on the run's facts (fit mode, trial count, commit, date),
 the browser console must hold no error (level SEVERE: a script error, a resource that
 failed to load), and the reproduction report must be reachable through the report's own
-menu (Reproduction > Other > the eye button of ``results/reproduction.html``) and show
+menu (Reproduction > Other > the eye button of the run's ``reproduction.html``) and show
 the claim table, row for row as in ``results/reproduction.csv``, with its figures drawn.
 
 The report is the tiny run's (``tiny_run``), built here into a temporary folder. With
@@ -119,7 +119,7 @@ def visit(browser: WebDriver, report: tuple[Path, Path]) -> Visit:
     for step in (
         "//nav//span[text()='Reproduction']",
         "//nav//span[text()='Other']",
-        "//tr[td[text()='results/reproduction.html']]//a[@iconname='eye']",
+        f"//tr[td[text()='{TINY_RESULTS}/reproduction.html']]//a[@iconname='eye']",
     ):
         wait.until(ec.element_to_be_clickable((By.XPATH, step))).click()
     wait.until(ec.frame_to_be_available_and_switch_to_it((By.TAG_NAME, "iframe")))

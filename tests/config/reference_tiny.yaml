@@ -17,3 +17,6 @@ reference:
     blind_seeds: 0  # the science-blind script is run by a unit test (tests/test_reference.py)
     gpal_configs: [workflow/config.yaml, tests/config/reference_paper_gpal_tiny.yaml]
     gpal_results: results/reference_tiny/paper_gpal
+    choices:
+      configs: [workflow/config_scripts_choices.yaml, tests/config/reference_choices_tiny.yaml]
+      results: results/reference_tiny/choices

@@ -30,15 +30,17 @@ GPAL_SIDE = {
 #: The seed paper's claims only the scripts reproduce are re-checked on gpal's run with
 #: the scripts' choices (gpal.reference.choices), where the study names one.
 CHOICES = (REFERENCE_STUDIES.get("paper") or {}).get("choices")
+CHOICES_DATABASE = os.path.join(CHOICES["results"], "gpal.duckdb") if CHOICES else None
 #: gpal's own runs the comparison reads, each under its config files: name -> (configs,
 #: database).
 GPAL_RUNS = {
     f"gpal_side_{study}": (settings["gpal_configs"], GPAL_SIDE[study])
     for study, settings in REFERENCE_STUDIES.items()
-    if GPAL_SIDE[study] != DATABASE  # under the study's own config, build_database makes it
 }
 if CHOICES:
-    GPAL_RUNS["choices"] = (CHOICES["configs"], os.path.join(CHOICES["results"], "gpal.duckdb"))
+    GPAL_RUNS["choices"] = (CHOICES["configs"], CHOICES_DATABASE)
+#: Under a run's own config (the nested run itself), build_database makes its database.
+GPAL_RUNS = {name: run for name, run in GPAL_RUNS.items() if run[1] != DATABASE}
 STANDIN_DEM = "data/reference/Shoemaker_5mDEM_standin.tif"
 LUNAR_TWIN = CATALOG["lunar_6km_uniform"]
 
@@ -214,7 +216,7 @@ if "paper" in REFERENCE_STUDIES:
         input:
             gpal=GPAL_SIDE["paper"],
             authors=REFERENCE_DATABASE["paper"],
-            choices=[GPAL_RUNS["choices"][1]] if CHOICES else [],
+            choices=[CHOICES_DATABASE] if CHOICES else [],
         output:
             report=in_results("reference/reproduction.md"),
             html=report(
