@@ -10,6 +10,11 @@ import rasterio
 from rasterio.errors import NotGeoreferencedWarning
 from rasterio.transform import Affine
 
+from gpal.surfaces import load_catalog
+
+#: The lunar crops' CRS, as the surface catalog gives it (south polar stereographic).
+MOON_CRS = load_catalog()["lunar_3km"].raster_crs
+
 
 def write_geotiff(
     path: Path,

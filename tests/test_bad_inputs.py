@@ -27,10 +27,10 @@ import numpy as np
 import pytest
 import rasterio
 from rasterio.transform import Affine
-from rasters import write_geotiff
+from rasters import MOON_CRS, write_geotiff
 from workflow_runs import copy_workflow, shared_mirror, snakemake
 
-from gpal.surfaces import DEM_FILE, LAMP_FILE, MOON_SOUTH_POLAR_STEREO
+from gpal.surfaces import DEM_FILE, LAMP_FILE
 
 LAMP_SHA256 = "93a02847357ebda5b1caa08d7c47e7155ad7947111b00bb8fef3ab83e623d4c5"
 MIRROR = shared_mirror()
@@ -139,7 +139,7 @@ FIELD_CELL_M, FIELD_X0, FIELD_Y0, FIELD_ROWS, FIELD_COLS = 100.0, 10_000.0, 20_0
 FIELD_TRANSFORM = Affine(FIELD_CELL_M, 0, FIELD_X0, 0, -FIELD_CELL_M, FIELD_Y0)
 
 
-def _plane(path: Path, crs: object = MOON_SOUTH_POLAR_STEREO) -> None:
+def _plane(path: Path, crs: object = MOON_CRS) -> None:
     cols, rows = np.meshgrid(np.arange(FIELD_COLS), np.arange(FIELD_ROWS))
     x_km = (FIELD_X0 + (cols + 0.5) * FIELD_CELL_M) / 1000
     y_km = (FIELD_Y0 - (rows + 0.5) * FIELD_CELL_M) / 1000
@@ -152,9 +152,7 @@ def _plane_without_crs(path: Path) -> None:
 
 def _dem_west_half(path: Path) -> None:
     """Zero elevation under the western half of the field only."""
-    write_geotiff(
-        path, np.zeros((FIELD_ROWS, FIELD_COLS // 2)), FIELD_TRANSFORM, MOON_SOUTH_POLAR_STEREO
-    )
+    write_geotiff(path, np.zeros((FIELD_ROWS, FIELD_COLS // 2)), FIELD_TRANSFORM, MOON_CRS)
 
 
 def _entry_grid(

@@ -21,7 +21,7 @@ import pandas as pd
 import pytest
 import rasterio
 from rasterio.transform import Affine
-from rasters import write_geotiff
+from rasters import MOON_CRS, write_geotiff
 from workflow_runs import shared_mirror
 
 from gpal.dem import DemRecipe, Window, derive_dem
@@ -30,7 +30,6 @@ from gpal.surfaces import (
     CATALOG,
     DEM_FILE,
     LAMP_FILE,
-    MOON_SOUTH_POLAR_STEREO,
     CatalogError,
     build_surface,
     load_catalog,
@@ -52,7 +51,7 @@ LUNAR_DIGESTS = {
 CELL_M, X0, Y0, ROWS, COLS = 100.0, 10_000.0, 20_000.0, 30, 40
 
 
-def _field(path: Path, crs: object = MOON_SOUTH_POLAR_STEREO) -> Path:
+def _field(path: Path, crs: object = MOON_CRS) -> Path:
     cols, rows = np.meshgrid(np.arange(COLS), np.arange(ROWS))
     x, y = X0 + (cols + 0.5) * CELL_M, Y0 - (rows + 0.5) * CELL_M
     transform = Affine(CELL_M, 0, X0, 0, -CELL_M, Y0)
@@ -85,7 +84,7 @@ def test_shipped_catalog_has_the_papers_six_surfaces_then_the_followups_three() 
     assert CATALOG["townsend_noisy"].noise_variance == 0.02
     lunar = CATALOG["lunar_6km"]
     assert (lunar.raster_file, lunar.dem_file, lunar.size_km) == (LAMP_FILE, DEM_FILE, 6.0)
-    assert lunar.raster_crs == MOON_SOUTH_POLAR_STEREO and lunar.centre_xy_m is None
+    assert lunar.raster_crs == MOON_CRS and lunar.centre_xy_m is None
 
 
 @pytest.mark.skipif(not (PNG.is_file() and LAMP.is_file()), reason=f"no rasters in {MIRROR}")
@@ -97,7 +96,7 @@ def test_lunar_entries_equal_the_hard_coded_surfaces(name: str, tmp_path: Path) 
         encoding="red_green",
         scale=12524 / 65535,
         offset=-5499.0,
-        crs=MOON_SOUTH_POLAR_STEREO,
+        crs=MOON_CRS,
         corner_xy_m=(-184320.0, 184320.0),
         cell_m=240.0,
         window=Window(484, 831, 228, 223),
@@ -181,9 +180,7 @@ def test_bad_catalog_entry_is_one_line(extra: dict, needles: tuple[str, ...]) ->
 def _dem_west_half(path: Path) -> Path:
     """A DEM covering only the western half of the field raster."""
     transform = Affine(CELL_M, 0, X0, 0, -CELL_M, Y0)
-    return write_geotiff(
-        path, np.zeros((ROWS, COLS // 2)), transform, MOON_SOUTH_POLAR_STEREO, nodata=None
-    )
+    return write_geotiff(path, np.zeros((ROWS, COLS // 2)), transform, MOON_CRS, nodata=None)
 
 
 def _holes(path: Path) -> Path:
@@ -263,7 +260,7 @@ NEW_SURFACES = {
     "lamp_floor_3km": {
         "kind": "raster",
         "raster": LAMP_FILE,
-        "crs": MOON_SOUTH_POLAR_STEREO,
+        "crs": MOON_CRS,
         "centre": {"x_m": 38000.0, "y_m": 44000.0},
         "half_width_km": 1.5,
         "dem": DEM_FILE,

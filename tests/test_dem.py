@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 import rasterio
 from rasterio.transform import Affine
-from rasters import write_geotiff
+from rasters import MOON_CRS, write_geotiff
 from workflow_runs import shared_mirror
 
 from gpal.dem import DERIVED_NODATA, DemRecipe, Window, derive_dem
@@ -22,14 +22,13 @@ from gpal.lunar import RasterError
 MIRROR = shared_mirror()
 PNG = MIRROR / "dem" / "height_rg.png"
 SHARED_DEM = MIRROR / "dem" / "Shoemaker_LOLA_240m_DEM.tif"
-MOON_STERE = "+proj=stere +lat_0=-90 +lon_0=0 +k=1 +x_0=0 +y_0=0 +R=1737400 +units=m +no_defs"
 
 #: The decoding of workflow/config.yaml's default derived DEM (data/README.md).
 HEIGHT_RG = DemRecipe(
     encoding="red_green",
     scale=12524 / 65535,
     offset=-5499.0,
-    crs=MOON_STERE,
+    crs=MOON_CRS,
     corner_xy_m=(-184320.0, 184320.0),
     cell_m=240.0,
     window=Window(row=484, col=831, height=228, width=223),
@@ -77,7 +76,7 @@ def test_band_encoding_scale_offset_nodata_on_an_int16_dem(tmp_path: Path) -> No
     transform = Affine(5.0, 0.0, 1000.0, 0.0, -5.0, 2000.0)
     with rasterio.open(
         source, "w", driver="GTiff", height=2, width=3, count=1, dtype="int16",
-        crs=MOON_STERE, transform=transform, nodata=32767,
+        crs=MOON_CRS, transform=transform, nodata=32767,
     ) as ds:  # fmt: skip
         ds.write(stored, 1)
     out = tmp_path / "dem.tif"
@@ -92,7 +91,7 @@ def test_band_encoding_scale_offset_nodata_on_an_int16_dem(tmp_path: Path) -> No
 
 def test_window_shifts_the_georeferencing(tmp_path: Path) -> None:
     data = np.arange(20, dtype=np.float32).reshape(4, 5)
-    source = write_geotiff(tmp_path / "s.tif", data, Affine(10, 0, 0, 0, -10, 100), MOON_STERE)
+    source = write_geotiff(tmp_path / "s.tif", data, Affine(10, 0, 0, 0, -10, 100), MOON_CRS)
     out = tmp_path / "dem.tif"
     derive_dem(source, DemRecipe(window=Window(row=1, col=2, height=2, width=3)), out)
     with rasterio.open(out) as ds:
@@ -101,7 +100,7 @@ def test_window_shifts_the_georeferencing(tmp_path: Path) -> None:
 
 
 def _georeferenced(path: Path) -> Path:
-    return write_geotiff(path, np.zeros((4, 5)), Affine(10, 0, 0, 0, -10, 100), MOON_STERE)
+    return write_geotiff(path, np.zeros((4, 5)), Affine(10, 0, 0, 0, -10, 100), MOON_CRS)
 
 
 @pytest.mark.parametrize(
@@ -116,7 +115,7 @@ def _georeferenced(path: Path) -> Path:
         ),
         (
             lambda p: write_geotiff(p, np.zeros((4, 5))),
-            DemRecipe(crs=MOON_STERE),
+            DemRecipe(crs=MOON_CRS),
             ("has no geotransform", "corner_xy_m", "cell_m"),
         ),
         (
@@ -174,7 +173,7 @@ def test_the_config_points_the_pipeline_at_a_user_int16_dem(tmp_path: Path) -> N
     transform = Affine(5.0, 0.0, 1000.0, 0.0, -5.0, 2000.0)
     with rasterio.open(
         source, "w", driver="GTiff", height=2, width=3, count=1, dtype="int16",
-        crs=MOON_STERE, transform=transform,
+        crs=MOON_CRS, transform=transform,
     ) as ds:  # fmt: skip
         ds.write(stored, 1)
     workdir = copy_workflow(tmp_path / "run")

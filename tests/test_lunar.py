@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 import rasterio
 from rasterio.transform import Affine
-from rasters import write_geotiff
+from rasters import MOON_CRS, write_geotiff
 
 from gpal.lunar import RasterCrop, RasterError, crop_lunar
 
@@ -23,7 +23,6 @@ RAW_MIRROR = Path(
 )
 LAMP = RAW_MIRROR / "lamp" / "Shoemaker_250mLAMP-OnOffRatio.tif"
 DEM = RAW_MIRROR / "dem" / "Shoemaker_LOLA_240m_DEM.tif"
-MOON_STERE = "+proj=stere +lat_0=-90 +lon_0=0 +k=1 +x_0=0 +y_0=0 +R=1737400 +units=m +no_defs"
 
 shared = pytest.mark.skipif(
     not (LAMP.is_file() and DEM.is_file()),
@@ -46,7 +45,7 @@ def _assert_one_line(exc: pytest.ExceptionInfo[RasterError], *needles: str) -> N
 
 
 def _shared_crop(size_km: float, **kwargs: object) -> RasterCrop:
-    return crop_lunar(LAMP, DEM, size_km, lamp_crs=MOON_STERE, **kwargs)
+    return crop_lunar(LAMP, DEM, size_km, lamp_crs=MOON_CRS, **kwargs)
 
 
 # --- the paper's crop on the shared rasters -------------------------------------------
@@ -89,7 +88,7 @@ def test_shared_crop_axes_and_orientation() -> None:
 # --- small synthetic rasters (own grid, CRS in the file) ------------------------------
 
 
-def _synthetic_pair(tmp_path: Path, lamp_crs_in_file: str | None = MOON_STERE) -> tuple[Path, Path]:
+def _synthetic_pair(tmp_path: Path, lamp_crs_in_file: str | None = MOON_CRS) -> tuple[Path, Path]:
     """A 41 x 41 LAMP grid (250 m) and a covering DEM on a 240 m grid, tilted plane.
 
     DEM z (m) = 0.01 * easting - 0.02 * northing, so any linear resampling reproduces
@@ -103,7 +102,7 @@ def _synthetic_pair(tmp_path: Path, lamp_crs_in_file: str | None = MOON_STERE) -
     dem_t = Affine(240, 0, 19_040, 0, -240, 60_960)
     r, c = np.mgrid[0:52, 0:52]
     east, north = dem_t @ (c + 0.5, r + 0.5)
-    dem = write_geotiff(tmp_path / "dem.tif", 0.01 * east - 0.02 * north, dem_t, MOON_STERE)
+    dem = write_geotiff(tmp_path / "dem.tif", 0.01 * east - 0.02 * north, dem_t, MOON_CRS)
     return lamp, dem
 
 
@@ -120,7 +119,7 @@ def test_file_crs_used_and_dem_resampled(tmp_path: Path) -> None:
 
 def test_lamp_crs_overrides_file_crs(tmp_path: Path) -> None:
     lamp, dem = _synthetic_pair(tmp_path)
-    crop = crop_lunar(lamp, dem, 1.0, lamp_crs=MOON_STERE.replace("1737400", "1737500"))
+    crop = crop_lunar(lamp, dem, 1.0, lamp_crs=MOON_CRS.replace("1737400", "1737500"))
     assert "1737500" in crop.crs_wkt
 
 
@@ -128,7 +127,7 @@ def test_missing_cells_refused_or_nan(tmp_path: Path) -> None:
     lamp, dem = _synthetic_pair(tmp_path)
     data, transform, _ = _read(lamp)
     data[21, 22] = data[18, 20] = data[20, 23] = -9999.0  # inside the 2 km crop, not the centre
-    holey = write_geotiff(tmp_path / "holey.tif", data, transform, MOON_STERE)
+    holey = write_geotiff(tmp_path / "holey.tif", data, transform, MOON_CRS)
     with pytest.raises(RasterError) as exc:
         crop_lunar(holey, dem, 2.0)
     _assert_one_line(exc, "3 of 81 cells missing", "max_missing_fraction")
@@ -143,7 +142,7 @@ def test_dem_nodata_respected(tmp_path: Path) -> None:
     lamp, dem = _synthetic_pair(tmp_path)
     data, transform, _ = _read(dem)
     data[10:16, 10:16] = -9999.0  # DEM pixels under LAMP rows/cols ~6-12, away from the centre
-    holey = write_geotiff(tmp_path / "dem_holey.tif", data, transform, MOON_STERE)
+    holey = write_geotiff(tmp_path / "dem_holey.tif", data, transform, MOON_CRS)
     with pytest.raises(RasterError) as exc:
         crop_lunar(lamp, holey, 8.0)
     _assert_one_line(exc, "does not cover 36 of 1089 cells", "max_missing_fraction")
@@ -158,7 +157,7 @@ def test_dem_nodata_respected(tmp_path: Path) -> None:
 def test_missing_lamp_file(tmp_path: Path) -> None:
     _, dem = _synthetic_pair(tmp_path)
     with pytest.raises(RasterError) as exc:
-        crop_lunar(tmp_path / "nope.tif", dem, 3.0, lamp_crs=MOON_STERE)
+        crop_lunar(tmp_path / "nope.tif", dem, 3.0, lamp_crs=MOON_CRS)
     _assert_one_line(exc, "LAMP", "nope.tif", "does not exist")
 
 
@@ -174,7 +173,7 @@ def test_truncated_lamp(tmp_path: Path) -> None:
     bad = tmp_path / "truncated.tif"
     bad.write_bytes(LAMP.read_bytes()[: LAMP.stat().st_size // 2])
     with pytest.raises(RasterError) as exc:
-        crop_lunar(bad, DEM, 3.0, lamp_crs=MOON_STERE)
+        crop_lunar(bad, DEM, 3.0, lamp_crs=MOON_CRS)
     _assert_one_line(exc, "LAMP", "truncated.tif", "cannot be read")
 
 
@@ -186,7 +185,7 @@ def test_corrupt_lamp_blocks(tmp_path: Path) -> None:
     bad = tmp_path / "corrupt.tif"
     bad.write_bytes(bytes(raw))
     with pytest.raises(RasterError) as exc:
-        crop_lunar(bad, DEM, 3.0, lamp_crs=MOON_STERE)
+        crop_lunar(bad, DEM, 3.0, lamp_crs=MOON_CRS)
     _assert_one_line(exc, "LAMP", "corrupt.tif", "cannot be read")
 
 
@@ -218,7 +217,7 @@ def test_lamp_without_transform(tmp_path: Path) -> None:
     _, dem = _synthetic_pair(tmp_path)
     bare = write_geotiff(tmp_path / "bare.tif", np.ones((20, 20)))
     with pytest.raises(RasterError) as exc:
-        crop_lunar(bare, dem, 1.0, lamp_crs=MOON_STERE)
+        crop_lunar(bare, dem, 1.0, lamp_crs=MOON_CRS)
     _assert_one_line(exc, "LAMP", "no geotransform")
 
 
@@ -235,7 +234,7 @@ def test_dem_not_overlapping(tmp_path: Path) -> None:
     lamp, dem = _synthetic_pair(tmp_path)
     data, transform, _ = _read(dem)
     far = write_geotiff(
-        tmp_path / "far.tif", data, transform @ Affine.translation(5000, 0), MOON_STERE
+        tmp_path / "far.tif", data, transform @ Affine.translation(5000, 0), MOON_CRS
     )
     with pytest.raises(RasterError) as exc:
         crop_lunar(lamp, far, 1.0)

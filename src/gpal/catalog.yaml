@@ -16,7 +16,7 @@ lunar_3km:
   raster: Shoemaker_250mLAMP-OnOffRatio.tif
   band: 1
   # the LAMP file carries no CRS tag: south polar stereographic on the lunar sphere
-  crs: "+proj=stere +lat_0=-90 +lon_0=0 +k=1 +x_0=0 +y_0=0 +R=1737400 +units=m +no_defs"
+  crs: &moon_south_polar_stereo "+proj=stere +lat_0=-90 +lon_0=0 +k=1 +x_0=0 +y_0=0 +R=1737400 +units=m +no_defs"
   centre: mean_3d
   half_width_km: 1.5
   dem: Shoemaker_LOLA_240m_DEM.tif
@@ -25,7 +25,7 @@ lunar_6km:
   kind: raster
   raster: Shoemaker_250mLAMP-OnOffRatio.tif
   band: 1
-  crs: "+proj=stere +lat_0=-90 +lon_0=0 +k=1 +x_0=0 +y_0=0 +R=1737400 +units=m +no_defs"
+  crs: *moon_south_polar_stereo
   centre: mean_3d
   half_width_km: 3.0
   dem: Shoemaker_LOLA_240m_DEM.tif
@@ -42,7 +42,7 @@ lunar_6km_uniform:
   kind: raster
   raster: Shoemaker_250mLAMP-OnOffRatio.tif
   band: 1
-  crs: "+proj=stere +lat_0=-90 +lon_0=0 +k=1 +x_0=0 +y_0=0 +R=1737400 +units=m +no_defs"
+  crs: *moon_south_polar_stereo
   centre: mean_3d
   half_width_km: 3.0
   dem: Shoemaker_LOLA_240m_DEM.tif

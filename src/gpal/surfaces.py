@@ -26,9 +26,6 @@ NoiseModel = Literal["none", "gaussian", "uniform"]
 NOISE_MODELS: tuple[str, ...] = ("none", "gaussian", "uniform")
 LAMP_FILE = "Shoemaker_250mLAMP-OnOffRatio.tif"
 DEM_FILE = "Shoemaker_LOLA_240m_DEM.tif"
-MOON_SOUTH_POLAR_STEREO = (
-    "+proj=stere +lat_0=-90 +lon_0=0 +k=1 +x_0=0 +y_0=0 +R=1737400 +units=m +no_defs"
-)
 
 
 def parabola(x1: np.ndarray, x2: np.ndarray) -> np.ndarray:
