@@ -2,8 +2,8 @@
 
 A missed claim (verdict *partly* or *not*) gets the first of these causes that a figure
 computed from our own results supports, tried in this order. Where the authors' own
-scripts were run on the claim's configurations (:mod:`gpal.reference`), two causes come
-first and say whose miss it is:
+scripts were run on the claim's configurations (:mod:`gpal.reference`), these come first
+and say whose miss it is:
 
 * ``reference``: the authors' scripts, run here under the same design, miss the claim as
   gpal does: the paper is not supported by its own code;
@@ -15,7 +15,7 @@ first and say whose miss it is:
 * ``gpal differs``: the scripts reproduce the claim and gpal does not; the evidence then
   adds what the causes below found, and the difference is traced in docs/reference.md.
 
-Without such a run (or past those two):
+Without such a run (or past those):
 
 * ``definition``: the claim recomputed under a published definition (the authors'
   scripts' RMSE, distance and convergence rule, docs/algorithm.md D3, D4, D10, in every
