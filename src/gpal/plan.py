@@ -14,7 +14,7 @@ from collections.abc import Iterable, Mapping
 from typing import Any
 
 from gpal.gp.schedule import DEFAULT_MODE
-from gpal.settings import sample_budget
+from gpal.settings import sample_budget, walk_problem
 from gpal.surfaces import SurfaceSpec, nominal_cells
 
 Config = Mapping[str, Any]
@@ -93,15 +93,6 @@ def trial_runtime(budget: int, mode: str, attempt: int = 1) -> int:
     1301 samples: ~10 h); fast mode takes seconds to minutes. A retry doubles it."""
     minutes = 3 * (budget / 221) ** 3 if mode == "paper" else 5
     return int(max(10, round(minutes))) * attempt
-
-
-def walk_problem(n0: int, budget: int) -> str | None:
-    """Why a science-driven trial cannot run its initial walk of ``n0`` samples within
-    ``budget`` (None: it can). A walk as long as the budget leaves the strategy no
-    decision, so the trial would measure the walk alone."""
-    if n0 >= budget:
-        return f"n0 = {n0} is not below the budget of {budget} samples"
-    return None
 
 
 def horizon_problem(

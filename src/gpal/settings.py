@@ -208,6 +208,15 @@ def sample_budget(budget_fraction: float, budget_samples: int | None, cells: int
     return math.ceil(round(budget_fraction * cells, 9))
 
 
+def walk_problem(n0: int, budget: int) -> str | None:
+    """Why a science-driven trial cannot run its initial walk of ``n0`` samples within
+    ``budget`` (None: it can). A walk as long as the budget leaves the strategy no
+    decision, so the trial would measure the walk alone."""
+    if n0 >= budget:
+        return f"n0 = {n0} is not below the budget of {budget} samples"
+    return None
+
+
 def check_stopping_section(section: object, prefix: str = "--settings-json") -> None:
     """The config's ``stopping`` section (stop, rules, evaluation) against its schema."""
     schema = config_schema()

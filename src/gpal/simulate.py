@@ -29,9 +29,8 @@ import pandas as pd
 from gpal.gp.learner import FitRecord, Learner
 from gpal.gp.posterior import GridPosterior
 from gpal.gp.schedule import FitSettings
-from gpal.plan import walk_problem
 from gpal.seeding import stream
-from gpal.settings import sample_budget
+from gpal.settings import sample_budget, walk_problem
 from gpal.signals import SignalTracker
 from gpal.stopping import TruthFreeTrace, make_rule
 from gpal.strategies import StepView, Strategy, make_strategy, parse_horizon
