@@ -121,7 +121,7 @@ def animate_trial(
     """Render one trial (by default the strategy's best one) as a GIF at ``out``; return
     (horizon, seed, frames)."""
     if horizon is None or seed is None:
-        horizon, seed = example_trial(con, surface, strategy)
+        horizon, seed, _ = example_trial(con, surface, strategy)
     trace = trial_rows(con, surface, strategy, horizon, seed)
     if trace.empty:
         raise ValueError(

@@ -190,7 +190,7 @@ def plot_boxplots(con: duckdb.DuckDBPyConnection, surface: str, out: Path) -> No
 #: at convergence (the final RMSE for a trial that never converged), then the smallest
 #: horizon and seed.
 EXAMPLE_SQL = """
-SELECT m.surface, m.strategy, m.horizon, m.seed
+SELECT m.surface, m.strategy, m.horizon, m.seed, m.converged
 FROM metrics m
 WHERE m.surface = ? AND m.strategy = ?
 ORDER BY m.converged DESC, coalesce(m.rmse_at_converge, m.final_rmse), m.horizon, m.seed
@@ -198,15 +198,18 @@ LIMIT 1
 """
 
 
-def example_trial(con: duckdb.DuckDBPyConnection, surface: str, strategy: str) -> tuple[str, int]:
-    """The (horizon, seed) of the strategy's best trial on the surface (:data:`EXAMPLE_SQL`)."""
+def example_trial(
+    con: duckdb.DuckDBPyConnection, surface: str, strategy: str
+) -> tuple[str, int, bool]:
+    """The (horizon, seed) of the strategy's best trial on the surface (:data:`EXAMPLE_SQL`),
+    and whether it converged (if not, no trial of the strategy there did)."""
     keys = con.execute(EXAMPLE_SQL, [surface, strategy]).fetchone()
     if keys is None:
         raise ValueError(
             f"no trial of {strategy} on {surface} in the database: name a strategy and "
             "surface of the run"
         )
-    return str(keys[2]), int(keys[3])
+    return str(keys[2]), int(keys[3]), bool(keys[4])
 
 
 def trial_rows(
@@ -226,7 +229,7 @@ def plot_example(con: duckdb.DuckDBPyConnection, surface: str, strategy: str, ou
     a) path over the truth; b) truth vs final prediction; c) posterior variance vs
     samples; d) global and local RMSE vs samples.
     """
-    horizon, seed = example_trial(con, surface, strategy)
+    horizon, seed, converged = example_trial(con, surface, strategy)
     trace = trial_rows(con, surface, strategy, horizon, seed)
     field, unit = field_of(con, surface)
     cells = con.execute(
@@ -279,11 +282,6 @@ def plot_example(con: duckdb.DuckDBPyConnection, surface: str, strategy: str, ou
     ax.set_ylabel(f"RMSE against the truth{axis_unit(unit)}")
     ax.set_title("d) RMSE vs samples")
     ax.legend(fontsize=7)
-    converged = con.execute(
-        "SELECT converged FROM metrics WHERE surface = ? AND strategy = ? AND horizon = ? "
-        "AND seed = ?",
-        [surface, strategy, horizon, seed],
-    ).fetchone()[0]
     which = "best trial" if converged else "lowest final RMSE; none of its trials converged"
     fig.suptitle(f"{surface}: {strategy}, horizon {horizon}, seed {seed} ({which})")
     if trace.rmse_true.isna().all():
