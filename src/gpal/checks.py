@@ -532,7 +532,7 @@ def _whose_miss(
         if chosen.verdict == REPRODUCED:
             return DEPARTURE, f"a documented departure of gpal's; {shown}; {as_run}"
         as_run = f"{shown}; {as_run}"
-    return GPAL_DIFFERS, (f"the authors' scripts reproduce it ({authors_cell(authors)}); {as_run}")
+    return GPAL_DIFFERS, f"the authors' scripts reproduce it ({authors_cell(authors)}); {as_run}"
 
 
 def verdict_row(

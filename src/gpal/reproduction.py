@@ -132,6 +132,7 @@ def evaluate(
     scripts' choices (:mod:`gpal.reference.choices`, on ``choices``: the trials of gpal's
     run with them, where it was built)."""
     definitions = script_definitions()
+    by_label = dict(definitions)
     chosen_trials = choices if choices is not None else Results(results.trials.iloc[0:0])
     rows = []
     for claim in CLAIMS:
@@ -143,7 +144,7 @@ def evaluate(
         theirs = None
         if authors is not None:
             theirs = authors_outcome(claim, authors, results, definitions)
-            theirs = with_choice(claim, theirs, results, chosen_trials, dict(definitions))
+            theirs = with_choice(claim, theirs, results, chosen_trials, by_label)
         verdict = verdict_row(claim.check(results), why, theirs)
         rows.append({"surface": claim.surface, "claim": claim.text, "paper": claim.paper} | verdict)
     columns = REFERENCE_CLAIM_COLUMNS if authors is not None else CLAIM_COLUMNS
