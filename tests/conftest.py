@@ -1,7 +1,9 @@
 """Shared fixtures for the gpal unit tests: tiny surfaces, cheap fits, the raw-data mirror.
 
-Everything here is small on purpose (5 x 5 or 7 x 7 grids, a handful of Adam steps),
-so the whole suite stays well under two minutes on one core.
+Everything here is small on purpose (5 x 5 or 7 x 7 grids, a handful of Adam steps).
+The suite runs on two pytest-xdist workers (``addopts`` in pyproject.toml), one module
+per worker at a time; the end-to-end (``pipeline``) modules are sent first, so that
+their long runs overlap with the unit tests.
 """
 
 from __future__ import annotations
@@ -102,12 +104,13 @@ def small_database(
 @pytest.fixture(scope="session")
 def tiny_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """One complete `snakemake -j2` run of the tiny config, shared by every pipeline test
-    module (test_pipeline, test_interruption, test_determinism, ...): never modify it."""
-    from workflow_runs import copy_workflow, snakemake
+    module (test_pipeline, test_interruption, test_determinism, ...) and built once per
+    session, however many pytest-xdist workers need it: never modify it."""
+    from workflow_runs import built_once, copy_workflow, snakemake
 
-    workdir = copy_workflow(tmp_path_factory.mktemp("tiny_j2"))
-    snakemake(workdir, "-j2")
-    return workdir
+    return built_once(
+        tmp_path_factory, "tiny_j2", lambda folder: snakemake(copy_workflow(folder), "-j2")
+    )
 
 
 @pytest.fixture
@@ -122,3 +125,8 @@ def good_trace(tmp_path: Path, tiny_trace: tuple[Surface, TrialConfig, pd.DataFr
     write_trace(trace, path, meta, trace.attrs.get("final_posterior"))
     write_surface(surface, tmp_path / "surfaces" / "tiny.parquet")
     return path
+
+
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    """End-to-end (``pipeline``) tests first, each group in collection order."""
+    items.sort(key=lambda item: item.get_closest_marker("pipeline") is None)

@@ -19,8 +19,8 @@ from pathlib import Path
 import pandas as pd
 import pytest
 from workflow_runs import (
-    TINY,
-    TINY_RESULTS,
+    PARABOLA,
+    PARABOLA_RESULTS,
     copy_workflow,
     metrics_of,
     snakemake,
@@ -92,11 +92,13 @@ def _group_is_gone(pgid: int, timeout: float = 30) -> bool:
 
 
 def test_killed_workflow_resumes_to_identical_metrics(tiny_run: Path, tmp_path: Path) -> None:
+    """A run of the tiny config's parabola trials, killed once its first trace exists, then
+    resumed: its traces and metrics equal those trials of the uninterrupted tiny run."""
     workdir = copy_workflow(tmp_path / "killed")
-    traces = workdir / TINY_RESULTS / "traces"
+    traces = workdir / PARABOLA_RESULTS / "traces"
     log = (tmp_path / "killed_run.log").open("wb")
     proc = subprocess.Popen(
-        [sys.executable, "-m", "snakemake", "-j2", "--configfile", TINY],
+        [sys.executable, "-m", "snakemake", "-j2", "--configfile", *PARABOLA],
         cwd=workdir,
         env=snakemake_env(),
         stdout=log,
@@ -109,9 +111,10 @@ def test_killed_workflow_resumes_to_identical_metrics(tiny_run: Path, tmp_path: 
     log.close()
     assert _group_is_gone(proc.pid)
     finished = _files(traces)
-    expected = set(trace_digest(tiny_run))
+    surface = "parabola_noisy"
+    expected = set(trace_digest(tiny_run, surface=surface))
     assert 1 <= len(finished) < len(expected), "the kill must land mid-way"
-    assert not (workdir / TINY_RESULTS / "gpal.duckdb").exists()
+    assert not (workdir / PARABOLA_RESULTS / "gpal.duckdb").exists()
     # whatever was left is either a complete trace or a hidden temporary file, never a
     # partial file under a trace's name
     for name in finished:
@@ -120,8 +123,11 @@ def test_killed_workflow_resumes_to_identical_metrics(tiny_run: Path, tmp_path: 
             read_trace(path)
 
     # a killed snakemake leaves its lock behind: --unlock, then resume
-    snakemake(workdir, "--unlock")
-    snakemake(workdir, "-j2", "--rerun-incomplete")
-    assert set(trace_digest(workdir)) == expected
-    assert trace_digest(workdir) == trace_digest(tiny_run)
-    pd.testing.assert_frame_equal(metrics_of(workdir), metrics_of(tiny_run))
+    snakemake(workdir, "--unlock", configfile=PARABOLA)
+    snakemake(workdir, "-j2", "--rerun-incomplete", configfile=PARABOLA)
+    resumed = trace_digest(workdir, PARABOLA_RESULTS)
+    assert set(resumed) == expected
+    assert resumed == trace_digest(tiny_run, surface=surface)
+    pd.testing.assert_frame_equal(
+        metrics_of(workdir, PARABOLA_RESULTS), metrics_of(tiny_run, surface=surface)
+    )

@@ -44,11 +44,9 @@ def _corrupt_mirror(folder: Path, names: Iterable[str]) -> Path:
 def test_a_deleted_trace_is_re_made_by_the_next_run(tiny_run: Path, tmp_path: Path) -> None:
     workdir = _copy(tiny_run, tmp_path / "deleted")
     before = trace_digest(workdir)
-    relative = (
-        f"{TINY_RESULTS}/traces/surface=parabola_noisy/strategy=spiral/horizon=2/seed=0.parquet"
-    )
-    assert relative in before
-    (workdir / relative).unlink()
+    name = "surface=parabola_noisy/strategy=spiral/horizon=2/seed=0.parquet"
+    assert name in before
+    (workdir / TINY_RESULTS / "traces" / name).unlink()
     result = snakemake(workdir, "-j2")
     assert "trial_spiral" in result.stderr and "build_database" in result.stderr
     assert trace_digest(workdir) == before  # re-made, identical in every non-timing column

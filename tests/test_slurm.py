@@ -2,9 +2,11 @@
 
 A module fixture brings up the single-node localhost cluster of ``.ci/slurm-up``
 (installing slurm-wlm and munge with apt-get if needed) and always stops it with
-``.ci/slurm-down``. The tiny config of the real Snakefile then runs once, in a fresh
-copy, with ``--profile workflow/profiles/slurm``; its results must equal those of
-the local ``snakemake -j2`` run (``tiny_run``) exactly.
+``.ci/slurm-down``. The real Snakefile then runs once, in a fresh copy, with
+``--profile workflow/profiles/slurm``, on the tiny config cut to two lunar trials
+(``tests/config/tiny_slurm.yaml``: every rule of a study, raw inputs included); its
+trials must equal the same trials of the local ``snakemake -j2`` run (``tiny_run``)
+exactly.
 
 Skipped, with the reason, when not root, without apt-get, or with GPAL_SKIP_SLURM set.
 """
@@ -26,7 +28,7 @@ import pytest
 import yaml
 from workflow_runs import (
     REPO,
-    TINY_RESULTS,
+    TINY,
     copy_workflow,
     metrics_of,
     shared_mirror,
@@ -37,6 +39,10 @@ from workflow_runs import (
 pytestmark = [pytest.mark.slurm, pytest.mark.pipeline]
 
 PROFILE = "workflow/profiles/slurm"
+#: The tiny config cut to two trials on its lunar crop, and its results folder.
+SLURM_TINY = (TINY, "tests/config/tiny_slurm.yaml")
+SLURM_RESULTS = "results/tiny_slurm"
+SURFACE = "lunar_3km"
 SUBMITTED = re.compile(r"Job (\d+) has been submitted with SLURM jobid (\d+) \(log: (\S+)\)\.")
 #: a job block of Snakemake's output: "rule trial_gpal:" (remote) or "localrule all:"
 JOB_BLOCK = re.compile(r"^(local)?rule (\w+):$", re.M)
@@ -123,7 +129,8 @@ class SlurmRun:
 
 @pytest.fixture(scope="module")
 def slurm_run(slurm_cluster, tmp_path_factory, request) -> SlurmRun:
-    """The tiny config, every job submitted to Slurm by the executor plugin."""
+    """The tiny config's two lunar trials, every job submitted to Slurm by the executor
+    plugin."""
     workdir = copy_workflow(tmp_path_factory.mktemp("tiny_slurm"))
     start = time.monotonic()
     result = snakemake(
@@ -134,10 +141,11 @@ def slurm_run(slurm_cluster, tmp_path_factory, request) -> SlurmRun:
         "--slurm-init-seconds-before-status-checks",
         "1",
         "--slurm-keep-successful-logs",
+        configfile=SLURM_TINY,
         timeout=600,
     )
     seconds = time.monotonic() - start
-    tell(request, f"tiny config through Slurm: {seconds:.1f} s")
+    tell(request, f"two lunar trials of the tiny config through Slurm: {seconds:.1f} s")
     output = result.stdout + result.stderr
     submitted = {
         int(slurm_id): (job_id, Path(log)) for job_id, slurm_id, log in SUBMITTED.findall(output)
@@ -150,8 +158,10 @@ def test_every_remote_job_went_through_slurm(slurm_run):
     remote = [rule for local, rule in blocks if not local]
     local = [rule for local, rule in blocks if local]
     assert "all" in local  # the target rule runs no command, so it stays local
-    assert len(slurm_run.submitted) == len(remote) >= 20
-    for rule in ("obtain_raw", "grid_surface", "trial_gpal", "build_database", "plot_examples"):
+    rules = ("obtain_raw", "derive_dem", "grid_surface", "trial_gpal", "trial_spiral")
+    rules += ("check_traces", "build_database", "plot_examples", "write_reproduction")
+    assert len(slurm_run.submitted) == len(remote) >= len(rules)
+    for rule in rules:
         assert rule in remote
     for slurm_id, (_job, log) in slurm_run.submitted.items():
         # .snakemake/slurm_logs/rule_<rule>/<wildcards>/<slurm job id>.log, kept on success
@@ -198,7 +208,7 @@ def test_jobs_ran_in_the_submitting_environment(slurm_run):
 
 
 def test_obtain_raw_read_the_mirror_inside_a_slurm_job(slurm_run):
-    logs = sorted((slurm_run.workdir / TINY_RESULTS / "logs" / "obtain_raw").glob("*.log"))
+    logs = sorted((slurm_run.workdir / SLURM_RESULTS / "logs" / "obtain_raw").glob("*.log"))
     assert [log.name for log in logs] == [
         "Shoemaker_250mLAMP-OnOffRatio.tif.log",
         "height_rg.png.log",
@@ -214,9 +224,15 @@ def test_slurm_results_equal_the_local_run(slurm_run, request):
     # the session's local `snakemake -j2` run, only once the Slurm run exists (a session
     # fixture named in the signature would be set up first, even when Slurm is skipped)
     tiny_run = request.getfixturevalue("tiny_run")
-    local = metrics_of(tiny_run).sort_values(KEYS).reset_index(drop=True)
-    slurm = metrics_of(slurm_run.workdir).sort_values(KEYS).reset_index(drop=True)
+    slurm = metrics_of(slurm_run.workdir, SLURM_RESULTS)
+    local = metrics_of(tiny_run, surface=SURFACE)
+    local = local[local.set_index(KEYS).index.isin(slurm.set_index(KEYS).index)]
+    local = local.reset_index(drop=True)
     trials = [log for _job, log in slurm_run.submitted.values() if "rule_trial_" in str(log)]
-    assert len(local) == len(trials) > 0
+    assert len(slurm) == len(local) == len(trials) == 2
+    # the horizon ENUM holds the horizons of the run's own config
+    slurm["horizon"], local["horizon"] = slurm.horizon.astype(str), local.horizon.astype(str)
     pd.testing.assert_frame_equal(slurm, local, check_exact=True)
-    assert trace_digest(slurm_run.workdir) == trace_digest(tiny_run)
+    remote = trace_digest(slurm_run.workdir, SLURM_RESULTS)
+    local_traces = trace_digest(tiny_run, surface=SURFACE)
+    assert remote == {path: local_traces[path] for path in remote}

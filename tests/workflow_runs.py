@@ -7,12 +7,14 @@ the interpreter of the test session, ``gpal`` on the PATH.
 
 from __future__ import annotations
 
+import fcntl
 import hashlib
 import os
 import shutil
 import subprocess
 import sys
 import sysconfig
+from collections.abc import Callable
 from pathlib import Path
 
 import duckdb
@@ -25,6 +27,10 @@ REPO = Path(__file__).resolve().parents[1]
 TINY = "tests/config/tiny.yaml"
 #: The results folder the tiny config names.
 TINY_RESULTS = "results/tiny"
+#: The tiny config cut to its noisy parabola (merged over TINY): the trials of that
+#: surface, settings unchanged, so their traces equal the tiny run's.
+PARABOLA = (TINY, "tests/config/tiny_parabola.yaml")
+PARABOLA_RESULTS = "results/tiny_parabola"
 
 
 def shared_mirror() -> Path:
@@ -63,16 +69,18 @@ def snakemake_env(mirror: Path | None = None) -> dict[str, str]:
 def snakemake(
     workdir: Path,
     *args: str,
-    configfile: str | None = TINY,
+    configfile: str | tuple[str, ...] | None = TINY,
     timeout: float = 900,
     check=True,
     mirror: Path | None = None,
 ) -> subprocess.CompletedProcess[str]:
-    """Run ``snakemake`` in ``workdir`` with the tiny config (unless told otherwise) and
-    the raw-data mirror ``mirror`` (default: the shared one)."""
+    """Run ``snakemake`` in ``workdir`` with the tiny config (unless told otherwise: one
+    config file or several, merged in order) and the raw-data mirror ``mirror``
+    (default: the shared one)."""
     command = [sys.executable, "-m", "snakemake", *args]
     if configfile:
-        command += ["--configfile", configfile]
+        files = [configfile] if isinstance(configfile, str) else list(configfile)
+        command += ["--configfile", *files]
     result = subprocess.run(
         command,
         cwd=workdir,
@@ -98,19 +106,50 @@ def query(workdir: Path, sql: str, results: str = TINY_RESULTS) -> pd.DataFrame:
         os.chdir(cwd)
 
 
-def trace_digest(workdir: Path, results: str = TINY_RESULTS) -> dict[str, str]:
+def trace_digest(
+    workdir: Path, results: str = TINY_RESULTS, surface: str | None = None
+) -> dict[str, str]:
     """SHA-256 of every trace's data (all columns but timing ones) in a run's results
-    folder (default the tiny config's), keyed by relative path."""
+    folder (default the tiny config's), or of one surface's traces, keyed by the path
+    within the traces folder (``surface=.../strategy=.../horizon=.../seed=N.parquet``)."""
     digests = {}
-    for path in sorted((workdir / results / "traces").rglob("*.parquet")):
+    traces = workdir / results / "traces"
+    for path in sorted(traces.glob(f"surface={surface or '*'}/**/*.parquet")):
         table = pq.read_table(path)
         table = table.drop_columns([c for c in TIMING_COLUMNS if c in table.column_names])
         frame = table.to_pandas()
-        digests[str(path.relative_to(workdir))] = hashlib.sha256(
+        digests[str(path.relative_to(traces))] = hashlib.sha256(
             pd.util.hash_pandas_object(frame, index=True).to_numpy().tobytes()
         ).hexdigest()
     return digests
 
 
-def metrics_of(workdir: Path) -> pd.DataFrame:
-    return query(workdir, "SELECT * FROM metrics ORDER BY surface, strategy, horizon, seed")
+def metrics_of(
+    workdir: Path, results: str = TINY_RESULTS, surface: str | None = None
+) -> pd.DataFrame:
+    """The ``metrics`` table of a run's results folder (or one surface's rows), in key
+    order."""
+    where = f"WHERE surface = '{surface}'" if surface else ""
+    sql = f"SELECT * FROM metrics {where} ORDER BY surface, strategy, horizon, seed"
+    return query(workdir, sql, results)
+
+
+def built_once(tmp_path_factory, name: str, build: Callable[[Path], None]) -> Path:
+    """``build(folder)`` run once per test session, even across pytest-xdist workers.
+
+    The folder lies in the session's base temporary folder, shared by every worker of the
+    session (the one above a worker's own); an exclusive lock makes the other workers wait
+    for the first, and a marker written last tells them the build finished. A build that
+    failed is tried again by the next worker that needs it (and fails there too).
+    """
+    base = tmp_path_factory.getbasetemp()
+    if os.environ.get("PYTEST_XDIST_WORKER"):
+        base = base.parent
+    folder, done = base / name, base / f"{name}.done"
+    with (base / f"{name}.lock").open("w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        if not done.exists():
+            shutil.rmtree(folder, ignore_errors=True)
+            build(folder)
+            done.touch()
+    return folder

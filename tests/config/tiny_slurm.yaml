@@ -1,0 +1,10 @@
+# The tiny config (tests/config/tiny.yaml, merged first) cut to two trials on its lunar
+# crop, in a results folder of its own (tests/test_slurm.py): every rule of a study
+# still runs, raw inputs included, and each trial's settings equal the tiny run's.
+results_dir: results/tiny_slurm
+surfaces: [lunar_3km]
+strategies:
+  spiral: {horizons: ["2"], seeds: 1}
+  boustrophedon: {seeds: 0}
+  gpal: {horizons: ["1"], seeds: 1}
+  gpal_jump: {seeds: 0}
