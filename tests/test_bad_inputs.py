@@ -1,11 +1,12 @@
 """Bad inputs through the user-facing commands: one line naming the problem and the fix,
 a non-zero exit, and no file written (issue "Robustness").
 
-Every case builds its inputs under ``tmp_path``, runs one real command as a subprocess
-(`gpal obtain-raw`, `gpal grid-surface`, `gpal trial`, or `snakemake -n` on a copy of the
-workflow) and then checks the contract: exit status != 0, exactly one stderr line, which
-holds every expected fragment (the problem and the fix), no traceback, and not one file
-more under ``tmp_path`` than before the command ran (so no output, no temporary file).
+Every case builds its inputs under ``tmp_path``, runs one real command (`gpal obtain-raw`,
+`gpal grid-surface` or `gpal trial` in this process, through ``gpal.cli.main``, or
+`snakemake -n` on a copy of the workflow as a subprocess) and then checks the contract:
+exit status != 0, exactly one stderr line, which holds every expected fragment (the
+problem and the fix), no traceback, and not one file more under ``tmp_path`` than before
+the command ran (so no output, no temporary file).
 The raster cases mirror tests/test_lunar.py, here end to end through the command line.
 Argument errors already covered by tests/test_cli.py are not repeated.
 """
@@ -17,8 +18,6 @@ import json
 import os
 import shutil
 import subprocess
-import sys
-import sysconfig
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -28,7 +27,7 @@ import pytest
 import rasterio
 from rasterio.transform import Affine
 from rasters import MOON_CRS, write_geotiff
-from workflow_runs import copy_workflow, shared_mirror, snakemake
+from workflow_runs import copy_workflow, gpal_in_process, shared_mirror, snakemake
 
 from gpal.surfaces import DEM_FILE, LAMP_FILE
 
@@ -437,12 +436,6 @@ CASES: dict[str, Case] = {
 }
 
 
-def _gpal_command() -> list[str]:
-    """The installed `gpal` entry point next to this interpreter, else ``python -m``."""
-    script = shutil.which("gpal", path=sysconfig.get_path("scripts"))
-    return [script] if script else [sys.executable, "-m", "gpal.cli"]
-
-
 def _paths(root: Path) -> set[Path]:
     """Every file and folder under ``root`` except Snakemake's own bookkeeping folder."""
     return {p for p in root.rglob("*") if ".snakemake" not in p.relative_to(root).parts}
@@ -454,9 +447,7 @@ def _run(case: Case, args: list[str], root: Path) -> subprocess.CompletedProcess
         workdir, *extra = args
         return snakemake(Path(workdir), "-n", *extra, configfile=None, check=False, timeout=120)
     env = {k: v for k, v in os.environ.items() if k != "GPAL_RAW_MIRROR"}
-    return subprocess.run(
-        [*_gpal_command(), *args], cwd=root, capture_output=True, text=True, env=env, timeout=120
-    )
+    return gpal_in_process(*args, cwd=root, env=env)
 
 
 def _params() -> list[object]:

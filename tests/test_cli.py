@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from workflow_runs import gpal_in_process
 
 from gpal.gp.schedule import DEFAULT_MODE
 from gpal.grid import Grid
@@ -77,7 +78,7 @@ BAD = {
 def test_bad_arguments_fail_with_one_line_and_no_output(tmp_path: Path, case: str) -> None:
     overrides, expected = BAD[case]
     args = {**BASE, **overrides, "--out": str(tmp_path / "out" / "trace.parquet")}
-    result = _gpal("trial", *[x for kv in args.items() for x in kv], cwd=tmp_path)
+    result = gpal_in_process("trial", *[x for kv in args.items() for x in kv], cwd=tmp_path)
     assert result.returncode != 0
     lines = result.stderr.splitlines()
     assert len(lines) == 1, result.stderr

@@ -22,14 +22,13 @@ import numpy as np
 import pytest
 from rasterio.transform import Affine
 from rasters import write_geotiff
-from workflow_runs import run_gpal
+from workflow_runs import gpal_in_process
 
 import gpal.database_write
 from gpal.database import build_database
 
 PREVIOUS = b"the previous version of this file\n"
 FAKE_RAW = b"raw bytes standing in for a raster\n" * 64
-SLOW = 600  # seconds: a trial imports torch, slow on a loaded machine
 
 
 @pytest.fixture
@@ -151,7 +150,7 @@ def test_full_disk_is_one_line_and_keeps_the_previous_file(
     out.parent.mkdir()
     out.write_bytes(PREVIOUS)
     _fill(small_disk)
-    result = run_gpal(*arguments(inputs, out), cwd=good_trace.parent, timeout=SLOW)
+    result = gpal_in_process(*arguments(inputs, out), cwd=good_trace.parent)
     assert result.returncode == 2, (result.returncode, result.stderr)
     lines = result.stderr.strip().splitlines()
     assert lines[-1].startswith("gpal: error: "), result.stderr
@@ -167,7 +166,7 @@ def test_the_same_commands_succeed_with_space(good_trace: Path, small_disk: Path
     inputs = _inputs(good_trace)
     for name, arguments in COMMANDS.values():
         out = small_disk / "out" / name
-        result = run_gpal(*arguments(inputs, out), cwd=good_trace.parent, timeout=SLOW)
+        result = gpal_in_process(*arguments(inputs, out), cwd=good_trace.parent)
         assert result.returncode == 0, result.stderr
         assert out.stat().st_size > 0
     assert sorted(p.name for p in (small_disk / "out").iterdir()) == sorted(
@@ -230,7 +229,7 @@ def test_outputs_follow_the_umask(umask: int, good_trace: Path, tmp_path: Path) 
     try:
         for command, (name, arguments) in COMMANDS.items():
             out = tmp_path / "out" / name
-            result = run_gpal(*arguments(inputs, out), cwd=good_trace.parent, timeout=SLOW)
+            result = gpal_in_process(*arguments(inputs, out), cwd=good_trace.parent)
             assert result.returncode == 0, result.stderr
             mode = out.stat().st_mode & 0o777
             assert mode == 0o666 & ~umask, (command, oct(mode))

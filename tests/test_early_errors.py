@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pyarrow.parquet as pq
 import pytest
-from workflow_runs import REPO, copy_workflow, run_gpal, snakemake
+from workflow_runs import REPO, copy_workflow, gpal_in_process, snakemake
 
 from gpal.database import build_database
 from gpal.gp.schedule import FitSettings
@@ -57,7 +57,7 @@ def test_trial_settings_are_checked_before_the_trial(tmp_path: Path, case: str) 
     if argv.count("--seed") == 2:  # the case gives its own seed
         i = argv.index("--seed")
         del argv[i : i + 2]
-    done = run_gpal(*argv, cwd=tmp_path)
+    done = gpal_in_process(*argv, cwd=tmp_path)
     lines = done.stderr.strip().splitlines()
     assert done.returncode == 2 and len(lines) == 1, done.stderr
     assert all(needle in lines[0] for needle in needles), lines[0]
@@ -67,7 +67,7 @@ def test_trial_settings_are_checked_before_the_trial(tmp_path: Path, case: str) 
 def test_an_out_that_is_a_folder_is_refused(tmp_path: Path) -> None:
     folder = tmp_path / "traces"
     folder.mkdir()
-    done = run_gpal(*TRIAL, "--horizon", "3", "--out", str(folder), cwd=tmp_path)
+    done = gpal_in_process(*TRIAL, "--horizon", "3", "--out", str(folder), cwd=tmp_path)
     assert done.returncode == 2
     assert (
         done.stderr.strip() == f"gpal: error: output {folder} is a folder: give --out a file name"

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import duckdb
 import pytest
-from workflow_runs import run_gpal
+from workflow_runs import gpal_in_process
 
 
 def _one_line(result: subprocess.CompletedProcess[str]) -> str:
@@ -41,7 +41,7 @@ def _readers(database: Path, tmp_path: Path) -> dict[str, list[str]]:
 @pytest.mark.parametrize("command", ["plot", "report", "query"])
 def test_a_missing_database_is_one_line(command: str, tmp_path: Path) -> None:
     database = tmp_path / "results" / "gpal.duckdb"
-    line = _one_line(run_gpal(*_readers(database, tmp_path)[command], cwd=tmp_path))
+    line = _one_line(gpal_in_process(*_readers(database, tmp_path)[command], cwd=tmp_path))
     assert f"database {database} does not exist" in line and "snakemake -j2" in line
     assert not (tmp_path / "results").exists()
 
@@ -50,7 +50,7 @@ def test_a_missing_database_is_one_line(command: str, tmp_path: Path) -> None:
 def test_a_file_that_is_not_a_database_is_one_line(command: str, tmp_path: Path) -> None:
     database = tmp_path / "gpal.duckdb"
     database.write_bytes(b"PAR1 a parquet file, say, under the database's name")
-    line = _one_line(run_gpal(*_readers(database, tmp_path)[command], cwd=tmp_path))
+    line = _one_line(gpal_in_process(*_readers(database, tmp_path)[command], cwd=tmp_path))
     assert f"{database} is not a DuckDB database" in line and "rebuild" in line
 
 
@@ -71,7 +71,7 @@ def test_a_locked_database_names_the_holder(tmp_path: Path) -> None:
     )  # fmt: skip
     try:
         assert holder.stdout is not None and holder.stdout.readline().strip() == "holding"
-        line = _one_line(run_gpal(*_readers(database, tmp_path)["plot"], cwd=tmp_path))
+        line = _one_line(gpal_in_process(*_readers(database, tmp_path)["plot"], cwd=tmp_path))
     finally:
         holder.kill()
         holder.wait()
@@ -97,7 +97,7 @@ def test_a_bad_plugin_file_is_one_line_naming_it(case: str, tmp_path: Path) -> N
     plugin = tmp_path / "my_strategy.py"
     plugin.write_text(text)
     out = tmp_path / "trace.parquet"
-    result = run_gpal(
+    result = gpal_in_process(
         "trial", "--plugin", str(plugin), "--surface", "parabola", "--strategy", "spiral",
         "--horizon", "2", "--seed", "0", "--out", str(out), cwd=tmp_path,
     )  # fmt: skip
@@ -135,14 +135,14 @@ def _bench_cases(tmp_path: Path) -> dict[str, tuple[list[str], str]]:
 )
 def test_a_bad_benchmark_input_is_one_line(case: str, tmp_path: Path) -> None:
     args, named = _bench_cases(tmp_path)[case]
-    assert named in _one_line(run_gpal(*args, cwd=tmp_path))
+    assert named in _one_line(gpal_in_process(*args, cwd=tmp_path))
     assert not (tmp_path / "out").exists()
 
 
 @pytest.mark.parametrize("case", ["no trace source", "unknown benchmark"])
 def test_a_bad_benchmark_argument_is_one_line(case: str, tmp_path: Path) -> None:
     args, named = _bench_cases(tmp_path)[case]
-    result = run_gpal(*args, cwd=tmp_path)
+    result = gpal_in_process(*args, cwd=tmp_path)
     assert result.returncode == 2 and len(result.stderr.strip().splitlines()) == 1
     assert named in result.stderr and "(see --help)" in result.stderr
 

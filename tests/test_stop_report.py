@@ -9,7 +9,7 @@ from pathlib import Path
 import pandas as pd
 import yaml
 from test_storage import older_trace
-from workflow_runs import REPO, run_gpal
+from workflow_runs import REPO, gpal_in_process
 
 from gpal.database import build_database
 
@@ -25,7 +25,7 @@ def test_a_database_of_old_and_new_traces_is_evaluated(good_trace: Path, tmp_pat
     database = tmp_path / "mixed.duckdb"
     build_database([good_trace, old], [tmp_path / "surfaces" / "tiny.parquet"], database)
     out = [tmp_path / "out" / name for name in OUTPUTS]
-    done = run_gpal(
+    done = gpal_in_process(
         "stopping", "--database", str(database), "--settings-json",
         json.dumps(stopping_section()), "--out", str(out[0]), "--csv", str(out[1]),
         "--trials-csv", str(out[2]), "--figure", str(out[3]), cwd=tmp_path,
@@ -49,12 +49,12 @@ def test_bad_settings_are_one_line_errors_and_nothing_is_written(tmp_path: Path)
             "rules.mean_change.threshold",
     }  # fmt: skip
     for settings, needle in cases.items():
-        done = run_gpal("stopping", "--database", str(tmp_path / "none.duckdb"),
+        done = gpal_in_process("stopping", "--database", str(tmp_path / "none.duckdb"),
                         "--settings-json", settings, "--out", str(tmp_path / "o" / "s.md"),
                         cwd=tmp_path)  # fmt: skip
         lines = done.stderr.strip().splitlines()
         assert done.returncode == 2 and len(lines) == 1 and needle in lines[0], done.stderr
-    done = run_gpal("stopping", "--database", str(tmp_path / "none.duckdb"),
+    done = gpal_in_process("stopping", "--database", str(tmp_path / "none.duckdb"),
                     "--settings-json", json.dumps(stopping_section()),
                     "--out", str(tmp_path / "o" / "s.md"), cwd=tmp_path)  # fmt: skip
     assert done.returncode == 2 and "does not exist" in done.stderr

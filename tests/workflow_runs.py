@@ -7,13 +7,16 @@ the interpreter of the test session, ``gpal`` on the PATH.
 
 from __future__ import annotations
 
+import contextlib
 import fcntl
 import hashlib
+import io
 import os
 import shutil
 import subprocess
 import sys
 import sysconfig
+import traceback
 from collections.abc import Callable
 from pathlib import Path
 
@@ -55,6 +58,43 @@ def run_gpal(*args: str, cwd: Path, timeout: float = 120) -> subprocess.Complete
     return subprocess.run(
         [*command, *args], cwd=cwd, capture_output=True, text=True, timeout=timeout
     )
+
+
+def gpal_in_process(
+    *args: str, cwd: Path, env: dict[str, str] | None = None
+) -> subprocess.CompletedProcess[str]:
+    """Run ``gpal args`` as :func:`run_gpal` does, but in this process
+    (``gpal.cli.main``, what the command calls): in ``cwd``, in environment ``env`` if
+    given, output captured. The exit status is that of ``SystemExit`` (0 without one);
+    an exception that escapes ``main`` is printed as a traceback with status 1, as the
+    interpreter would. For message and output checks; exit codes of the real command,
+    signals and plugins stay with :func:`run_gpal`.
+    """
+    from gpal.cli import main
+
+    out, err = io.StringIO(), io.StringIO()
+    saved_env, saved_cwd = dict(os.environ), os.getcwd()
+    status = 0
+    try:
+        if env is not None:
+            os.environ.clear()
+            os.environ.update(env)
+        os.chdir(cwd)
+        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+            try:
+                main(list(args))
+            except SystemExit as exit_:
+                if isinstance(exit_.code, str):
+                    print(exit_.code, file=sys.stderr)
+                status = exit_.code if isinstance(exit_.code, int) else int(exit_.code is not None)
+            except Exception:
+                traceback.print_exc()
+                status = 1
+    finally:
+        os.chdir(saved_cwd)
+        os.environ.clear()
+        os.environ.update(saved_env)
+    return subprocess.CompletedProcess(["gpal", *args], status, out.getvalue(), err.getvalue())
 
 
 def snakemake_env(mirror: Path | None = None) -> dict[str, str]:
