@@ -23,7 +23,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
 import torch
-from workflow_runs import TINY_RESULTS, run_gpal, snakemake, trace_digest
+from workflow_runs import TINY_RESULTS, gpal_in_process, snakemake, trace_digest
 
 import gpal.database_write
 import gpal.gp.linalg
@@ -124,9 +124,6 @@ def test_trace_records_jitter_of_a_failed_cholesky(
 # --- gpal check-traces --------------------------------------------------------------------
 
 
-_gpal = run_gpal
-
-
 def _doctor(source: Path, dest: Path, column: str, edit: Callable[[list], None]) -> Path:
     """A copy of ``source`` with ``edit`` applied to one column's values (None = null)."""
     table = pq.read_table(source)
@@ -143,7 +140,9 @@ def test_check_traces_passes_a_good_trace_and_writes_the_flag(good_trace: Path) 
     table = pq.read_table(good_trace)
     assert table.column("rmse_true").null_count == 2  # nulls before the first model: fine
     flag = good_trace.parent.parent / "checks" / "traces_ok.txt"
-    result = _gpal("check-traces", str(good_trace), "--out", str(flag), cwd=good_trace.parent)
+    result = gpal_in_process(
+        "check-traces", str(good_trace), "--out", str(flag), cwd=good_trace.parent
+    )
     assert result.returncode == 0, result.stderr
     assert result.stderr.strip() == "check-traces: 1 traces ok"
     assert flag.read_text().startswith("1 traces: no NaN or infinite value")
@@ -175,7 +174,9 @@ def test_check_traces_names_file_and_column_of_a_doctored_trace(
     column, edit, needle = DOCTORED[case]
     bad = _doctor(good_trace, good_trace.with_name("bad.parquet"), column, edit)
     flag = good_trace.parent / "ok.txt"
-    result = _gpal("check-traces", str(good_trace), str(bad), "--out", str(flag), cwd=bad.parent)
+    result = gpal_in_process(
+        "check-traces", str(good_trace), str(bad), "--out", str(flag), cwd=bad.parent
+    )
     assert result.returncode == 2
     lines = result.stderr.splitlines()
     assert len(lines) == 1, result.stderr
@@ -186,7 +187,9 @@ def test_check_traces_names_file_and_column_of_a_doctored_trace(
 def test_check_traces_reports_every_bad_file(good_trace: Path) -> None:
     one = _doctor(good_trace, good_trace.with_name("one.parquet"), "nll", _set(3, np.inf))
     two = _doctor(good_trace, good_trace.with_name("two.parquet"), "noise", _set(9, np.nan))
-    result = _gpal("check-traces", str(one), str(good_trace), str(two), cwd=good_trace.parent)
+    result = gpal_in_process(
+        "check-traces", str(one), str(good_trace), str(two), cwd=good_trace.parent
+    )
     assert result.returncode == 2
     lines = result.stderr.splitlines()
     assert len(lines) == 2
@@ -207,7 +210,7 @@ def database(good_trace: Path) -> Path:
     root = good_trace.parent.parent
     out = root / "results" / "gpal.duckdb"
     surfaces = str(root / "surfaces" / "tiny.parquet")
-    result = _gpal(
+    result = gpal_in_process(
         "build-db", "--traces", str(good_trace), "--surfaces", surfaces, "--out", str(out), cwd=root
     )
     assert result.returncode == 0, result.stderr
@@ -276,7 +279,7 @@ def test_build_db_refuses_a_bad_trace_and_keeps_the_database(
     bad = make(good_trace)
     before = _sha256(database)
     root = good_trace.parent.parent
-    result = _gpal(
+    result = gpal_in_process(
         "build-db", "--traces", str(good_trace), str(bad),
         "--surfaces", str(root / "surfaces" / "tiny.parquet"), "--out", str(database),
         cwd=root,
@@ -325,13 +328,13 @@ def test_build_db_refuses_a_trace_run_with_other_settings(
     before = _sha256(database)
     root = good_trace.parent.parent
     surfaces = str(root / "surfaces" / "tiny.parquet")
-    ok = _gpal(
+    ok = gpal_in_process(
         "build-db", "--traces", str(good_trace), "--surfaces", surfaces, "--out", str(database),
         "--expect-settings", _settings(good_trace), cwd=root,
     )  # fmt: skip
     assert ok.returncode == 0, ok.stderr  # its own settings pass
     before = _sha256(database)
-    result = _gpal(
+    result = gpal_in_process(
         "build-db", "--traces", str(good_trace), "--surfaces", surfaces, "--out", str(database),
         "--expect-settings", _settings(good_trace, **changes), cwd=root,
     )  # fmt: skip
@@ -349,7 +352,7 @@ def test_build_db_refuses_a_trace_of_other_noise(
     other = root / "other" / "tiny.parquet"
     write_surface(make_surface(5, variance=0.05), other)
     before = _sha256(database)
-    result = _gpal(
+    result = gpal_in_process(
         "build-db", "--traces", str(good_trace), "--surfaces", str(other), "--out", str(database),
         "--expect-settings", _settings(good_trace), cwd=root,
     )  # fmt: skip
