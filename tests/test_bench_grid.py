@@ -7,7 +7,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from workflow_runs import PARABOLA, PARABOLA_RESULTS, copy_workflow, snakemake_env
+from workflow_runs import TWO_TRIALS, TWO_TRIALS_RESULTS, copy_workflow, snakemake_env
 
 from gpal.benchmarks.grid import busy_cpu_seconds, readme_lines
 from gpal.readme_blocks import replace_block
@@ -42,8 +42,8 @@ def test_bench_grid_records_time_commit_mode_and_trials_of_a_clean_clone(tmp_pat
     readme.write_text("# x\n<!-- speed:start -->\n- old\n<!-- speed:end -->\nend\n")
     out = tmp_path / "grid.json"
     done = _bench(
-        repo, out, "--update-readme", str(readme), "--results-dir", PARABOLA_RESULTS,
-        "--", "--configfile", *PARABOLA,
+        repo, out, "--update-readme", str(readme), "--results-dir", TWO_TRIALS_RESULTS,
+        "--", "--configfile", *TWO_TRIALS,
     )  # fmt: skip
     assert done.returncode == 0, done.stderr
     record = json.loads(out.read_text())
@@ -52,7 +52,7 @@ def test_bench_grid_records_time_commit_mode_and_trials_of_a_clean_clone(tmp_pat
     ).stdout
     assert record["commit"] == commit[:10]
     assert record["fit_mode"] == "fast"  # what tiny.yaml sets, read back from the database
-    assert record["trials"] == 1 + 1 + 2 * 2 + 1  # one surface: spiral, bous., gpal, jump
+    assert record["trials"] == 2  # tiny_two_trials.yaml: one spiral, one gpal trial
     assert record["seconds"] > 0 and "--configfile" in record["command"]
     assert record["cpu_seconds"] > 0  # the run's own process tree, trials included
     assert record["other_cpu_seconds"] >= 0

@@ -4,7 +4,7 @@ A module fixture brings up the single-node localhost cluster of ``.ci/slurm-up``
 (installing slurm-wlm and munge with apt-get if needed) and always stops it with
 ``.ci/slurm-down``. The real Snakefile then runs once, in a fresh copy, with
 ``--profile workflow/profiles/slurm``, on the tiny config cut to two lunar trials
-(``tests/config/tiny_slurm.yaml``: every rule of a study, raw inputs included); its
+(``tests/config/tiny_two_trials.yaml``: every rule of a study, raw inputs included); its
 trials must equal the same trials of the local ``snakemake -j2`` run (``tiny_run``)
 exactly.
 
@@ -28,7 +28,8 @@ import pytest
 import yaml
 from workflow_runs import (
     REPO,
-    TINY,
+    TWO_TRIALS,
+    TWO_TRIALS_RESULTS,
     copy_workflow,
     metrics_of,
     shared_mirror,
@@ -39,9 +40,6 @@ from workflow_runs import (
 pytestmark = [pytest.mark.slurm, pytest.mark.pipeline]
 
 PROFILE = "workflow/profiles/slurm"
-#: The tiny config cut to two trials on its lunar crop, and its results folder.
-SLURM_TINY = (TINY, "tests/config/tiny_slurm.yaml")
-SLURM_RESULTS = "results/tiny_slurm"
 SURFACE = "lunar_3km"
 SUBMITTED = re.compile(r"Job (\d+) has been submitted with SLURM jobid (\d+) \(log: (\S+)\)\.")
 #: a job block of Snakemake's output: "rule trial_gpal:" (remote) or "localrule all:"
@@ -141,7 +139,7 @@ def slurm_run(slurm_cluster, tmp_path_factory, request) -> SlurmRun:
         "--slurm-init-seconds-before-status-checks",
         "1",
         "--slurm-keep-successful-logs",
-        configfile=SLURM_TINY,
+        configfile=TWO_TRIALS,
         timeout=600,
     )
     seconds = time.monotonic() - start
@@ -208,7 +206,7 @@ def test_jobs_ran_in_the_submitting_environment(slurm_run):
 
 
 def test_obtain_raw_read_the_mirror_inside_a_slurm_job(slurm_run):
-    logs = sorted((slurm_run.workdir / SLURM_RESULTS / "logs" / "obtain_raw").glob("*.log"))
+    logs = sorted((slurm_run.workdir / TWO_TRIALS_RESULTS / "logs" / "obtain_raw").glob("*.log"))
     assert [log.name for log in logs] == [
         "Shoemaker_250mLAMP-OnOffRatio.tif.log",
         "height_rg.png.log",
@@ -224,7 +222,7 @@ def test_slurm_results_equal_the_local_run(slurm_run, request):
     # the session's local `snakemake -j2` run, only once the Slurm run exists (a session
     # fixture named in the signature would be set up first, even when Slurm is skipped)
     tiny_run = request.getfixturevalue("tiny_run")
-    slurm = metrics_of(slurm_run.workdir, SLURM_RESULTS)
+    slurm = metrics_of(slurm_run.workdir, TWO_TRIALS_RESULTS)
     local = metrics_of(tiny_run, surface=SURFACE)
     local = local[local.set_index(KEYS).index.isin(slurm.set_index(KEYS).index)]
     local = local.reset_index(drop=True)
@@ -233,6 +231,6 @@ def test_slurm_results_equal_the_local_run(slurm_run, request):
     # the horizon ENUM holds the horizons of the run's own config
     slurm["horizon"], local["horizon"] = slurm.horizon.astype(str), local.horizon.astype(str)
     pd.testing.assert_frame_equal(slurm, local, check_exact=True)
-    remote = trace_digest(slurm_run.workdir, SLURM_RESULTS)
+    remote = trace_digest(slurm_run.workdir, TWO_TRIALS_RESULTS)
     local_traces = trace_digest(tiny_run, surface=SURFACE)
     assert remote == {path: local_traces[path] for path in remote}

@@ -34,6 +34,9 @@ TINY_RESULTS = "results/tiny"
 #: surface, settings unchanged, so their traces equal the tiny run's.
 PARABOLA = (TINY, "tests/config/tiny_parabola.yaml")
 PARABOLA_RESULTS = "results/tiny_parabola"
+#: The tiny config cut to two trials on its lunar crop (a whole study, every rule).
+TWO_TRIALS = (TINY, "tests/config/tiny_two_trials.yaml")
+TWO_TRIALS_RESULTS = "results/tiny_two_trials"
 
 
 def shared_mirror() -> Path:
