@@ -7,6 +7,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
 from workflow_runs import TWO_TRIALS, TWO_TRIALS_RESULTS, copy_workflow, snakemake_env
 
 from gpal.benchmarks.grid import busy_cpu_seconds, readme_lines
@@ -36,6 +37,7 @@ def _bench(repo: Path, out: Path, *args: str) -> subprocess.CompletedProcess[str
     )
 
 
+@pytest.mark.pipeline
 def test_bench_grid_records_time_commit_mode_and_trials_of_a_clean_clone(tmp_path: Path) -> None:
     repo = _repository(tmp_path / "repo")
     readme = tmp_path / "README.md"
@@ -62,6 +64,7 @@ def test_bench_grid_records_time_commit_mode_and_trials_of_a_clean_clone(tmp_pat
     assert text.endswith("<!-- speed:end -->\nend\n")
 
 
+@pytest.mark.pipeline
 def test_bench_grid_failure_is_one_line_and_writes_no_record(tmp_path: Path) -> None:
     repo = _repository(tmp_path / "repo")
     out = tmp_path / "grid.json"
