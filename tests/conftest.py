@@ -2,8 +2,9 @@
 
 Everything here is small on purpose (5 x 5 or 7 x 7 grids, a handful of Adam steps).
 The suite runs on two pytest-xdist workers (``addopts`` in pyproject.toml), one module
-per worker at a time; the end-to-end (``pipeline``) modules are sent first, so that
-their long runs overlap with the unit tests.
+per worker at a time, in the order of ``pytest_collection_modifyitems``: the longest
+end-to-end modules first, then the other ``pipeline`` ones, so that their runs overlap
+with the unit tests.
 """
 
 from __future__ import annotations
@@ -127,6 +128,17 @@ def good_trace(tmp_path: Path, tiny_trace: tuple[Surface, TrialConfig, pd.DataFr
     return path
 
 
+#: Modules that build end-to-end runs of their own, minutes each: sent to the workers
+#: first, so that no worker starts one when the rest of the suite is done.
+LONGEST_MODULES = ("test_slurm.py", "test_reference.py", "test_followup.py")
+
+
 def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
-    """End-to-end (``pipeline``) tests first, each group in collection order."""
-    items.sort(key=lambda item: item.get_closest_marker("pipeline") is None)
+    """The longest modules first, then the end-to-end (``pipeline``) tests, then the rest,
+    each group in collection order (kept by the workers: ``--no-loadscope-reorder``)."""
+    items.sort(
+        key=lambda item: (
+            item.path.name not in LONGEST_MODULES,
+            item.get_closest_marker("pipeline") is None,
+        )
+    )
