@@ -259,3 +259,61 @@ def test_bad_missing_fraction() -> None:
     with pytest.raises(RasterError) as exc:
         crop_lunar(Path("unused.tif"), Path("unused.tif"), 3.0, max_missing_fraction=1.5)
     _assert_one_line(exc, "max_missing_fraction")
+
+
+# --- the LAMP raster's orientation and rounding in its geotransform ---------------------
+
+
+def _lamp_copy(tmp_path: Path, values: np.ndarray, transform: Affine) -> Path:
+    """The shared LAMP map written with another layout (same CRS and nodata)."""
+    _, _, nodata = _read(LAMP)
+    return write_geotiff(tmp_path / "lamp_copy.tif", values, transform, MOON_CRS, nodata)
+
+
+def _flipped(axis: int) -> tuple[np.ndarray, Affine]:
+    """The shared LAMP map stored south-up (axis 0) or east-to-west (axis 1)."""
+    values, t, _ = _read(LAMP)
+    rows, cols = values.shape
+    if axis == 0:
+        return values[::-1, :], t @ Affine.translation(0, rows) @ Affine.scale(1, -1)
+    return values[:, ::-1], t @ Affine.translation(cols, 0) @ Affine.scale(-1, 1)
+
+
+@shared
+@pytest.mark.parametrize("axis", [0, 1], ids=["south-up", "east-to-west"])
+def test_a_flipped_lamp_file_gives_the_same_crop(tmp_path: Path, axis: int) -> None:
+    values, transform = _flipped(axis)
+    assert (transform.e > 0) if axis == 0 else (transform.a < 0)
+    crop = crop_lunar(_lamp_copy(tmp_path, values, transform), DEM, 3.0, lamp_crs=MOON_CRS)
+    north_up = _shared_crop(3.0)
+    np.testing.assert_array_equal(crop.truth, north_up.truth)
+    np.testing.assert_allclose(crop.elevation_km, north_up.elevation_km, atol=1e-12)
+    assert crop.centre_xy_m == pytest.approx(north_up.centre_xy_m)
+
+
+@shared
+def test_rounding_in_the_rotation_terms_is_tolerated(tmp_path: Path) -> None:
+    values, t, _ = _read(LAMP)
+    noisy = Affine(t.a, 1e-9, t.c, -1e-9, t.e, t.f)
+    crop = crop_lunar(_lamp_copy(tmp_path, values, noisy), DEM, 3.0, lamp_crs=MOON_CRS)
+    np.testing.assert_array_equal(crop.truth, _shared_crop(3.0).truth)
+
+
+@shared
+@pytest.mark.parametrize(
+    ("change", "needles"),
+    [
+        ({"b": 5.0}, ("is rotated", "rotation terms 5.0", "gdalwarp")),
+        ({"e": -240.0}, ("non-square cells (250.0 x 240.0 m)", "gdalwarp -tr")),
+    ],
+    ids=["rotated", "non-square"],
+)
+def test_a_rotated_or_non_square_lamp_grid_is_one_line(
+    tmp_path: Path, change: dict[str, float], needles: tuple[str, ...]
+) -> None:
+    values, t, _ = _read(LAMP)
+    terms = {"a": t.a, "b": t.b, "c": t.c, "d": t.d, "e": t.e, "f": t.f} | change
+    path = _lamp_copy(tmp_path, values, Affine(**terms))
+    with pytest.raises(RasterError) as exc:
+        crop_lunar(path, DEM, 3.0, lamp_crs=MOON_CRS)
+    _assert_one_line(exc, *needles)

@@ -39,6 +39,9 @@ from rasterio.warp import Resampling, reproject, transform_bounds
 #: Tolerance (km) of the float comparison ``|x - xc| <= r/2``, so that a crop edge
 #: lying exactly on a cell centre (3 km / 2 = 6 x 0.25 km) is kept.
 EDGE_TOLERANCE_KM = 1e-9
+#: Relative size below which a geotransform's rotation terms, or the difference of its
+#: pixel width and height, are rounding in the file, not a property of the grid.
+ROUNDING = 1e-9
 
 _READ_ERRORS = (RasterioError, CPLE_BaseError, OSError)
 
@@ -176,7 +179,26 @@ def _read_band(path: Path, role: str, band: int = 1) -> tuple[np.ndarray, Affine
         ) from exc
     filled = values.filled(np.nan)
     filled[~np.isfinite(filled)] = np.nan
+    if _has_geotransform(transform):  # without one there is no orientation to read
+        filled, transform = _north_up(filled, transform)
     return filled, transform, crs
+
+
+def _north_up(values: np.ndarray, transform: Affine) -> tuple[np.ndarray, Affine]:
+    """The same map with columns running east and rows running south.
+
+    A GeoTIFF may store its rows south-up (positive pixel height) or its columns
+    east-to-west (negative pixel width); the crop indexes cells from the north-west
+    corner, so such a raster is flipped, with its transform, instead of read mirrored.
+    """
+    rows, cols = values.shape
+    if transform.a < 0:
+        values = values[:, ::-1]
+        transform = transform @ Affine.translation(cols, 0) @ Affine.scale(-1, 1)
+    if transform.e > 0:
+        values = values[::-1, :]
+        transform = transform @ Affine.translation(0, rows) @ Affine.scale(1, -1)
+    return np.ascontiguousarray(values), transform
 
 
 def _has_geotransform(transform: Affine) -> bool:
@@ -221,10 +243,16 @@ def _parse_crs(text: str) -> CRS:
 def _cell_size_km(lamp: _Lamp) -> float:
     """Cell size from the transform; the km coordinates need square, unrotated cells."""
     t = lamp.transform
-    if t.b != 0 or t.d != 0 or not np.isclose(abs(t.a), abs(t.e), rtol=1e-9, atol=0):
+    noise = ROUNDING * abs(t.a)  # rotation terms this small are rounding, not rotation
+    if abs(t.b) > noise or abs(t.d) > noise:
         raise RasterError(
-            f"LAMP raster {lamp.path} has rotated or non-square cells ({t.a}, {t.e}): "
-            "warp it to a north-up grid with square cells first (e.g. gdalwarp -tr D D)"
+            f"LAMP raster {lamp.path} is rotated (geotransform rotation terms {t.b}, {t.d}): "
+            "warp it to a north-up grid first (e.g. gdalwarp -t_srs <its CRS>)"
+        )
+    if not np.isclose(abs(t.a), abs(t.e), rtol=ROUNDING, atol=0):
+        raise RasterError(
+            f"LAMP raster {lamp.path} has non-square cells ({abs(t.a)} x {abs(t.e)} m): "
+            "warp it to square cells first (e.g. gdalwarp -tr D D)"
         )
     return abs(t.a) / 1000.0
 
