@@ -1,35 +1,19 @@
-"""The `gpal` command line, run as a real subprocess: one-line errors and a tiny trial."""
+"""The `gpal` command line: one-line argument errors (in process, ``gpal.cli.main``) and
+tiny trials, plugins and the version (the real command, as a subprocess)."""
 
 from __future__ import annotations
 
 import json
-import shutil
-import subprocess
-import sys
-import sysconfig
 from pathlib import Path
 
 import numpy as np
 import pytest
-from workflow_runs import gpal_in_process
+from workflow_runs import gpal_in_process, run_gpal
 
 from gpal.gp.schedule import DEFAULT_MODE
 from gpal.grid import Grid
 from gpal.storage import read_metadata, read_trace, write_surface
 from gpal.surfaces import Surface
-
-
-def _command() -> list[str]:
-    """The installed `gpal` entry point next to this interpreter, else ``python -m``."""
-    script = shutil.which("gpal", path=sysconfig.get_path("scripts"))
-    return [script] if script else [sys.executable, "-m", "gpal.cli"]
-
-
-def _gpal(*args: str, cwd: Path) -> subprocess.CompletedProcess[str]:
-    return subprocess.run(
-        [*_command(), *args], cwd=cwd, capture_output=True, text=True, timeout=120
-    )
-
 
 BASE = {"--surface": "parabola", "--strategy": "gpal", "--horizon": "1", "--seed": "0"}
 
@@ -97,7 +81,7 @@ def test_tiny_trial_runs_and_reports_progress(tmp_path: Path) -> None:
     write_surface(surface, surface_file)
     out = tmp_path / "traces" / "tiny_gpal_1_0.parquet"
     settings = {"n0": 3, "budget_fraction": 0.4, "fit": {"iterations": 5}}
-    result = _gpal(
+    result = run_gpal(
         "trial", "--surface", "tiny", "--surface-file", str(surface_file),
         "--strategy", "gpal", "--horizon", "1", "--seed", "0",
         "--settings-json", json.dumps(settings), "--out", str(out),
@@ -141,7 +125,7 @@ def test_a_plugin_strategy_runs_a_trial_whose_trace_passes_check_traces(tmp_path
     plugin.write_text(PLUGIN)
     out = tmp_path / "trace.parquet"
     settings = {"n0": 3, "budget_fraction": 0.4, "fit": {"iterations": 5}}
-    result = _gpal(
+    result = run_gpal(
         "trial", "--plugin", str(plugin), "--surface", "tiny", "--surface-file", str(surface_file),
         "--strategy", "cli_plugin_jump", "--horizon", "2", "--seed", "0",
         "--settings-json", json.dumps(settings), "--out", str(out),
@@ -149,9 +133,9 @@ def test_a_plugin_strategy_runs_a_trial_whose_trace_passes_check_traces(tmp_path
     )  # fmt: skip
     assert result.returncode == 0, result.stderr
     assert read_metadata(out)["gpal.trial_config"]["strategy"] == "cli_plugin_jump"
-    checked = _gpal("check-traces", str(out), cwd=tmp_path)
+    checked = run_gpal("check-traces", str(out), cwd=tmp_path)
     assert checked.returncode == 0, checked.stderr
-    without = _gpal(
+    without = run_gpal(
         "trial", "--surface", "tiny", "--surface-file", str(surface_file),
         "--strategy", "cli_plugin_jump", "--horizon", "2", "--seed", "0", "--out", str(out),
         cwd=tmp_path,
@@ -167,7 +151,7 @@ def test_a_stopping_rule_ends_a_trial_early_and_the_trace_says_why(tmp_path: Pat
     out = tmp_path / "trace.parquet"
     settings = {"n0": 3, "budget_fraction": 0.8, "fit": {"iterations": 5},
                 "stopping": {"variance_ratio": {"threshold": 0.99}}}  # fmt: skip
-    result = _gpal(
+    result = run_gpal(
         "trial", "--surface", "tiny", "--surface-file", str(surface_file),
         "--strategy", "gpal", "--horizon", "1", "--seed", "0", "--stop", "variance_ratio",
         "--settings-json", json.dumps(settings), "--out", str(out), cwd=tmp_path,
@@ -180,8 +164,6 @@ def test_a_stopping_rule_ends_a_trial_early_and_the_trace_says_why(tmp_path: Pat
 
 
 def test_version_names_the_package_version(tmp_path) -> None:
-    from workflow_runs import run_gpal
-
     from gpal import __version__
 
     done = run_gpal("--version", cwd=tmp_path)
@@ -189,8 +171,6 @@ def test_version_names_the_package_version(tmp_path) -> None:
 
 
 def test_gpal_trial_takes_the_pipelines_fit_mode_and_says_which(tmp_path) -> None:
-    from workflow_runs import run_gpal
-
     from gpal.gp.schedule import DEFAULT_MODE
     from gpal.storage import read_metadata
 

@@ -17,6 +17,7 @@ import pytest
 from workflow_runs import (
     PARABOLA,
     PARABOLA_RESULTS,
+    PARABOLA_SURFACE,
     copy_workflow,
     metrics_of,
     query,
@@ -36,7 +37,7 @@ def test_timing_columns_are_the_only_ones_left_out() -> None:
 def test_j1_and_j2_give_identical_traces_and_metrics(tiny_run: Path, tmp_path: Path) -> None:
     workdir = copy_workflow(tmp_path / "tiny_j1")
     snakemake(workdir, "-j1", configfile=PARABOLA)
-    surface = "parabola_noisy"
+    surface = PARABOLA_SURFACE
     serial = trace_digest(workdir, PARABOLA_RESULTS)
     parallel = trace_digest(tiny_run, surface=surface)
     assert len(serial) == len(query(workdir, "SELECT * FROM trials", PARABOLA_RESULTS)) > 1

@@ -8,11 +8,9 @@ so a killed trial leaves nothing its rerun would mistake for a result.
 from __future__ import annotations
 
 import os
-import shutil
 import signal
 import subprocess
 import sys
-import sysconfig
 import time
 from pathlib import Path
 
@@ -21,7 +19,9 @@ import pytest
 from workflow_runs import (
     PARABOLA,
     PARABOLA_RESULTS,
+    PARABOLA_SURFACE,
     copy_workflow,
+    gpal_command,
     metrics_of,
     snakemake,
     snakemake_env,
@@ -39,11 +39,6 @@ TRIAL = [
 ]
 
 
-def _gpal_command() -> list[str]:
-    script = shutil.which("gpal", path=sysconfig.get_path("scripts"))
-    return [script] if script else [sys.executable, "-m", "gpal.cli"]
-
-
 def _files(folder: Path) -> list[str]:
     """Every file under ``folder`` (hidden temporary files included), or [] if absent."""
     return sorted(str(p.relative_to(folder)) for p in folder.rglob("*") if p.is_file())
@@ -51,7 +46,7 @@ def _files(folder: Path) -> list[str]:
 
 def test_killed_trial_leaves_no_trace_and_reruns(tmp_path: Path) -> None:
     out = tmp_path / "traces" / "parabola_gpal_1_0.parquet"
-    command = [*_gpal_command(), *TRIAL, "--out", str(out)]
+    command = [*gpal_command(), *TRIAL, "--out", str(out)]
     proc = subprocess.Popen(command, stderr=subprocess.PIPE, text=True, cwd=tmp_path)
     assert proc.stderr is not None
     seen = []
@@ -111,8 +106,7 @@ def test_killed_workflow_resumes_to_identical_metrics(tiny_run: Path, tmp_path: 
     log.close()
     assert _group_is_gone(proc.pid)
     finished = _files(traces)
-    surface = "parabola_noisy"
-    expected = set(trace_digest(tiny_run, surface=surface))
+    expected = set(trace_digest(tiny_run, surface=PARABOLA_SURFACE))
     assert 1 <= len(finished) < len(expected), "the kill must land mid-way"
     assert not (workdir / PARABOLA_RESULTS / "gpal.duckdb").exists()
     # whatever was left is either a complete trace or a hidden temporary file, never a
@@ -127,7 +121,7 @@ def test_killed_workflow_resumes_to_identical_metrics(tiny_run: Path, tmp_path: 
     snakemake(workdir, "-j2", "--rerun-incomplete", configfile=PARABOLA)
     resumed = trace_digest(workdir, PARABOLA_RESULTS)
     assert set(resumed) == expected
-    assert resumed == trace_digest(tiny_run, surface=surface)
+    assert resumed == trace_digest(tiny_run, surface=PARABOLA_SURFACE)
     pd.testing.assert_frame_equal(
-        metrics_of(workdir, PARABOLA_RESULTS), metrics_of(tiny_run, surface=surface)
+        metrics_of(workdir, PARABOLA_RESULTS), metrics_of(tiny_run, surface=PARABOLA_SURFACE)
     )

@@ -8,6 +8,7 @@ bad rasters are written to ``tmp_path`` with rasterio.
 from __future__ import annotations
 
 import os
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -264,27 +265,43 @@ def test_bad_missing_fraction() -> None:
 # --- the LAMP raster's orientation and rounding in its geotransform ---------------------
 
 
-def _lamp_copy(tmp_path: Path, values: np.ndarray, transform: Affine) -> Path:
-    """The shared LAMP map written with another layout (same CRS and nodata)."""
-    _, _, nodata = _read(LAMP)
+def _lamp_copy(tmp_path: Path, layout: Callable[[np.ndarray, Affine], tuple]) -> Path:
+    """The shared LAMP map written with another layout: ``layout(values, transform)``
+    gives the values and transform to store (same CRS and nodata)."""
+    values, transform, nodata = _read(LAMP)
+    values, transform = layout(values, transform)
     return write_geotiff(tmp_path / "lamp_copy.tif", values, transform, MOON_CRS, nodata)
 
 
-def _flipped(axis: int) -> tuple[np.ndarray, Affine]:
-    """The shared LAMP map stored south-up (axis 0) or east-to-west (axis 1)."""
-    values, t, _ = _read(LAMP)
-    rows, cols = values.shape
-    if axis == 0:
-        return values[::-1, :], t @ Affine.translation(0, rows) @ Affine.scale(1, -1)
-    return values[:, ::-1], t @ Affine.translation(cols, 0) @ Affine.scale(-1, 1)
+def _flipped(axis: int) -> Callable[[np.ndarray, Affine], tuple[np.ndarray, Affine]]:
+    """A layout that stores the map south-up (axis 0) or east-to-west (axis 1)."""
+
+    def flip(values: np.ndarray, t: Affine) -> tuple[np.ndarray, Affine]:
+        rows, cols = values.shape
+        if axis == 0:
+            return values[::-1, :], t @ Affine.translation(0, rows) @ Affine.scale(1, -1)
+        return values[:, ::-1], t @ Affine.translation(cols, 0) @ Affine.scale(-1, 1)
+
+    return flip
+
+
+def _with_terms(**terms: float) -> Callable[[np.ndarray, Affine], tuple[np.ndarray, Affine]]:
+    """A layout that keeps the values and changes the named geotransform terms."""
+
+    def change(values: np.ndarray, t: Affine) -> tuple[np.ndarray, Affine]:
+        old = {"a": t.a, "b": t.b, "c": t.c, "d": t.d, "e": t.e, "f": t.f}
+        return values, Affine(**(old | terms))
+
+    return change
 
 
 @shared
 @pytest.mark.parametrize("axis", [0, 1], ids=["south-up", "east-to-west"])
 def test_a_flipped_lamp_file_gives_the_same_crop(tmp_path: Path, axis: int) -> None:
-    values, transform = _flipped(axis)
-    assert (transform.e > 0) if axis == 0 else (transform.a < 0)
-    crop = crop_lunar(_lamp_copy(tmp_path, values, transform), DEM, 3.0, lamp_crs=MOON_CRS)
+    path = _lamp_copy(tmp_path, _flipped(axis))
+    with rasterio.open(path) as ds:
+        assert (ds.transform.e > 0) if axis == 0 else (ds.transform.a < 0)
+    crop = crop_lunar(path, DEM, 3.0, lamp_crs=MOON_CRS)
     north_up = _shared_crop(3.0)
     np.testing.assert_array_equal(crop.truth, north_up.truth)
     np.testing.assert_allclose(crop.elevation_km, north_up.elevation_km, atol=1e-12)
@@ -293,9 +310,8 @@ def test_a_flipped_lamp_file_gives_the_same_crop(tmp_path: Path, axis: int) -> N
 
 @shared
 def test_rounding_in_the_rotation_terms_is_tolerated(tmp_path: Path) -> None:
-    values, t, _ = _read(LAMP)
-    noisy = Affine(t.a, 1e-9, t.c, -1e-9, t.e, t.f)
-    crop = crop_lunar(_lamp_copy(tmp_path, values, noisy), DEM, 3.0, lamp_crs=MOON_CRS)
+    path = _lamp_copy(tmp_path, _with_terms(b=1e-9, d=-1e-9))
+    crop = crop_lunar(path, DEM, 3.0, lamp_crs=MOON_CRS)
     np.testing.assert_array_equal(crop.truth, _shared_crop(3.0).truth)
 
 
@@ -311,9 +327,7 @@ def test_rounding_in_the_rotation_terms_is_tolerated(tmp_path: Path) -> None:
 def test_a_rotated_or_non_square_lamp_grid_is_one_line(
     tmp_path: Path, change: dict[str, float], needles: tuple[str, ...]
 ) -> None:
-    values, t, _ = _read(LAMP)
-    terms = {"a": t.a, "b": t.b, "c": t.c, "d": t.d, "e": t.e, "f": t.f} | change
-    path = _lamp_copy(tmp_path, values, Affine(**terms))
+    path = _lamp_copy(tmp_path, _with_terms(**change))
     with pytest.raises(RasterError) as exc:
         crop_lunar(path, DEM, 3.0, lamp_crs=MOON_CRS)
     _assert_one_line(exc, *needles)

@@ -30,6 +30,7 @@ from workflow_runs import (
     REPO,
     TWO_TRIALS,
     TWO_TRIALS_RESULTS,
+    TWO_TRIALS_SURFACE,
     copy_workflow,
     metrics_of,
     shared_mirror,
@@ -40,7 +41,6 @@ from workflow_runs import (
 pytestmark = [pytest.mark.slurm, pytest.mark.pipeline]
 
 PROFILE = "workflow/profiles/slurm"
-SURFACE = "lunar_3km"
 SUBMITTED = re.compile(r"Job (\d+) has been submitted with SLURM jobid (\d+) \(log: (\S+)\)\.")
 #: a job block of Snakemake's output: "rule trial_gpal:" (remote) or "localrule all:"
 JOB_BLOCK = re.compile(r"^(local)?rule (\w+):$", re.M)
@@ -223,7 +223,7 @@ def test_slurm_results_equal_the_local_run(slurm_run, request):
     # fixture named in the signature would be set up first, even when Slurm is skipped)
     tiny_run = request.getfixturevalue("tiny_run")
     slurm = metrics_of(slurm_run.workdir, TWO_TRIALS_RESULTS)
-    local = metrics_of(tiny_run, surface=SURFACE)
+    local = metrics_of(tiny_run, surface=TWO_TRIALS_SURFACE)
     local = local[local.set_index(KEYS).index.isin(slurm.set_index(KEYS).index)]
     local = local.reset_index(drop=True)
     trials = [log for _job, log in slurm_run.submitted.values() if "rule_trial_" in str(log)]
@@ -232,5 +232,5 @@ def test_slurm_results_equal_the_local_run(slurm_run, request):
     slurm["horizon"], local["horizon"] = slurm.horizon.astype(str), local.horizon.astype(str)
     pd.testing.assert_frame_equal(slurm, local, check_exact=True)
     remote = trace_digest(slurm_run.workdir, TWO_TRIALS_RESULTS)
-    local_traces = trace_digest(tiny_run, surface=SURFACE)
-    assert remote == {path: local_traces[path] for path in remote}
+    local_traces = trace_digest(tiny_run, surface=TWO_TRIALS_SURFACE)
+    assert len(remote) == 2 and remote == {path: local_traces[path] for path in remote}

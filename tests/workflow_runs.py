@@ -23,6 +23,7 @@ from pathlib import Path
 import duckdb
 import pandas as pd
 import pyarrow.parquet as pq
+import pytest
 
 from gpal.trace_schema import TIMING_COLUMNS
 
@@ -34,9 +35,11 @@ TINY_RESULTS = "results/tiny"
 #: surface, settings unchanged, so their traces equal the tiny run's.
 PARABOLA = (TINY, "tests/config/tiny_parabola.yaml")
 PARABOLA_RESULTS = "results/tiny_parabola"
+PARABOLA_SURFACE = "parabola_noisy"
 #: The tiny config cut to two trials on its lunar crop (a whole study, every rule).
 TWO_TRIALS = (TINY, "tests/config/tiny_two_trials.yaml")
 TWO_TRIALS_RESULTS = "results/tiny_two_trials"
+TWO_TRIALS_SURFACE = "lunar_3km"
 
 
 def shared_mirror() -> Path:
@@ -54,12 +57,17 @@ def copy_workflow(dest: Path) -> Path:
     return dest
 
 
-def run_gpal(*args: str, cwd: Path, timeout: float = 120) -> subprocess.CompletedProcess[str]:
-    """Run the ``gpal`` command (the installed script, else ``python -m gpal.cli``)."""
+def gpal_command() -> list[str]:
+    """The ``gpal`` command: the script installed beside this interpreter, else
+    ``python -m gpal.cli``."""
     script = shutil.which("gpal", path=sysconfig.get_path("scripts"))
-    command = [script] if script else [sys.executable, "-m", "gpal.cli"]
+    return [script] if script else [sys.executable, "-m", "gpal.cli"]
+
+
+def run_gpal(*args: str, cwd: Path, timeout: float = 120) -> subprocess.CompletedProcess[str]:
+    """Run the ``gpal`` command (:func:`gpal_command`) as a subprocess, output captured."""
     return subprocess.run(
-        [*command, *args], cwd=cwd, capture_output=True, text=True, timeout=timeout
+        [*gpal_command(), *args], cwd=cwd, capture_output=True, text=True, timeout=timeout
     )
 
 
@@ -177,7 +185,9 @@ def metrics_of(
     return query(workdir, sql, results)
 
 
-def built_once(tmp_path_factory, name: str, build: Callable[[Path], None]) -> Path:
+def built_once(
+    tmp_path_factory: pytest.TempPathFactory, name: str, build: Callable[[Path], None]
+) -> Path:
     """``build(folder)`` run once per test session, even across pytest-xdist workers.
 
     The folder lies in the session's base temporary folder, shared by every worker of the
