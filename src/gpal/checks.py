@@ -14,10 +14,6 @@ a bootstrap interval is taken of. Verdict rules, the same for every claim:
 A :class:`Results` can be re-read under other definitions (:meth:`Results.redefined`)
 or with one surface's trials standing in for another's (:meth:`Results.with_twin`), so
 the same check measures what a published definition or design would have given.
-
-The module is longer than most (about 400 lines) because the check builders share the
-one :class:`Results` reader and the verdict rules above: split, each piece would
-import all the others.
 """
 
 from __future__ import annotations

@@ -17,9 +17,6 @@ lunar crop of docs/algorithm.md (section "Lunar crop"):
 Every failure the user can fix (a missing or corrupt file, no CRS, no overlap,
 a crop that does not fit, gaps in the crop) raises :class:`RasterError` with a
 one-line message naming the problem and the fix, so the CLI can print it as is.
-
-The module is longer than most because the crop is one algorithm: steps 1-4 and the
-reader and check each step needs stay together, in the order above.
 """
 
 from __future__ import annotations

@@ -88,9 +88,10 @@ def expected_settings(
 
 def trial_runtime(budget: int, mode: str, attempt: int = 1) -> int:
     """Minutes a trial of ``budget`` samples in fit ``mode`` may take on a cluster
-    (sbatch -t). Paper mode refits at every sample, ~n^3 each: measured ~1 min for the
-    parabola's 221 samples on one core, so 3 (221-sample units)^3 minutes (Townsend's
-    1301 samples: ~10 h); fast mode takes seconds to minutes. A retry doubles it."""
+    (sbatch -t). Paper mode refits at every sample at a cost of order n^3 each, so its
+    limit grows with the cube of the budget: 3 minutes per (221 samples)^3, a margin over
+    a paper-mode parabola trial of 221 samples on one core (``snakemake -j1 speed``
+    measures one); fast mode gets a flat limit. A retry doubles it."""
     minutes = 3 * (budget / 221) ** 3 if mode == "paper" else 5
     return int(max(10, round(minutes))) * attempt
 

@@ -27,7 +27,8 @@ class SettingsError(ValueError):
 
 @cache
 def _parsed_schema() -> dict:
-    """The schema file, parsed once per process (about 30 ms; a trial checks it thrice)."""
+    """The schema file, parsed once per process (a trial validates its settings more than
+    once)."""
     return yaml.safe_load(CONFIG_SCHEMA_FILE.read_text())
 
 

@@ -4,10 +4,6 @@ The loop follows docs/algorithm.md "One trial": budget ``n_max = ceil(fraction *
 (or a fixed number of samples, ``budget_samples``), no cell sampled twice, Euclidean
 distances, the first model fitted at ``n0`` samples, and one trace row per sample with
 every per-row quantity.
-
-The module is longer than most because the trial loop is one algorithm: its
-configuration, the rover's state and :func:`run_trial` stay together, in the order of
-the algorithm.
 """
 
 from __future__ import annotations

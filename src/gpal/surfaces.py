@@ -4,10 +4,6 @@ A :class:`Surface` is a grid, a noiseless truth per cell, an optional elevation,
 the noise model that turns the truth into what the rover observes. Noise is drawn
 per trial seed (one fixed noisy value per cell, so re-visits read the same value),
 see :meth:`Surface.observed`.
-
-The module is longer than most because a surface's spec (read from the catalog) and the
-surface it builds stay together: a spec is checked against the analytic benchmarks'
-domains and spacings, which building uses too.
 """
 
 from __future__ import annotations

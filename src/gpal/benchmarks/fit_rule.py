@@ -30,9 +30,6 @@ chance. The design (docs/fit_modes.md gives the reasoning):
 
 Parts 3 (same reproduction verdicts) and 4 (Townsend shadow fits) are judged in
 :mod:`gpal.benchmarks.claims_agreement` and :mod:`gpal.benchmarks.shadow`.
-
-The module is longer than most because parts 1 and 2 and the verdict that combines
-them are one rule, specified above; split, the rule would no longer read in one place.
 """
 
 from __future__ import annotations

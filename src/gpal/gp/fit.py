@@ -47,10 +47,10 @@ class NegativeLogLikelihood:
     this model (constant mean c, K = o exp(-0.5 sum_d (x_d - x'_d)^2 / l_d^2) + s I,
     with GPyTorch's softplus constraints o = sp(r_o), l = sp(r_l), s = sp(r_s) + 1e-4),
     but with the closed-form gradient dL/dK = (K^-1 - a a^T) / (2n), a = K^-1 (y - c),
-    instead of an autograd graph through the Cholesky factor: 4x to 6x cheaper than
-    torch autograd of the same objective at every training-set size the trials see
-    (n = 10 ... 313; CPU time, one thread; ``gpal bench gradient`` writes the figures to
-    results/benchmarks/gradient.md), which is why it is written out by hand.
+    instead of an autograd graph through the Cholesky factor. It is written out by hand
+    because it is cheaper than torch autograd of the same objective at every
+    training-set size the trials see: ``gpal bench gradient`` measures both and writes
+    the figures to results/benchmarks/gradient.md.
     """
 
     def __init__(self, x: torch.Tensor, y: torch.Tensor) -> None:
@@ -113,10 +113,10 @@ def adam_fit(
     paper's optimiser applies to GPyTorch's four parameter tensors. The update is
     ``torch.optim.adam.adam``, the function ``torch.optim.Adam.step`` calls on CPU (its
     single-tensor path, bit for bit), fed the closed-form gradient. Calling it without
-    the ``Optimizer`` object skips that object's per-step bookkeeping, which made a
-    100-step refit 1.03x (n = 313) to 1.64x (n = 10-85) slower (``gpal bench gradient``
-    times both). Nothing here needs autograd, so it runs in inference mode, with less
-    dispatch overhead per operation, which is what a refit at small n is made of.
+    the ``Optimizer`` object skips that object's per-step bookkeeping, which makes a
+    100-step refit slower at every n (``gpal bench gradient`` times both). Nothing here
+    needs autograd, so it runs in inference mode, with less dispatch overhead per
+    operation, which is what a refit at small n is made of.
     """
     raw = raw0.clone()
     exp_avg, exp_avg_sq = torch.zeros_like(raw), torch.zeros_like(raw)

@@ -46,9 +46,9 @@ class FitSettings:
       amortised refit cost per sample then stays bounded. The budget's last model is
       refitted too when the budget is <= ``final_refit_max``: it defines the final
       RMSE, the global-minimum error and, through e_f, the settling band of every
-      convergence metric. Above that size a cold refit costs seconds (townsend: ~100
-      factorisations of 1301 x 1301) while the hyperparameters have settled (a refit
-      at 1022 instead of 1301 changes the final RMSE by <1 %), so it is skipped.
+      convergence metric. Above that size a cold refit (100 factorisations of an n x n
+      matrix) costs more than the rest of the trial's end, while the hyperparameters
+      have settled, so it is skipped.
     - Between refits :meth:`~gpal.gp.posterior.GridPosterior.add` appends the sample
       exactly in O(n N) (one new row of L^{-1} and of V): the posterior is the exact GP
       posterior for the current hyperparameters; only the hyperparameters are up to a
