@@ -18,10 +18,10 @@ import pandas as pd
 import pytest
 import torch
 
+from gpal.data.grid import Grid
+from gpal.data.surfaces import Surface
 from gpal.gp.schedule import FitSettings
-from gpal.grid import Grid
-from gpal.simulate import TrialConfig, run_trial
-from gpal.surfaces import Surface
+from gpal.trial.simulate import TrialConfig, run_trial
 
 torch.set_num_threads(1)  # the suite is specified for one core, like a Snakemake job
 
@@ -86,8 +86,8 @@ def small_database(
 ) -> tuple[Path, list[pd.DataFrame]]:
     """``root/gpal.duckdb`` of one trial per config on ``surface`` (each trace with its
     final map, as `gpal trial` writes it), and the traces."""
-    from gpal.database import build_database
-    from gpal.storage import write_surface, write_trace
+    from gpal.database.build import build_database
+    from gpal.traces.storage import write_surface, write_trace
 
     write_surface(surface, root / "tiny.parquet")
     paths, traces = [], []
@@ -118,7 +118,7 @@ def tiny_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
 def good_trace(tmp_path: Path, tiny_trace: tuple[Surface, TrialConfig, pd.DataFrame]) -> Path:
     """The tiny trial's trace as ``traces/good.parquet`` (models from its 3rd sample on),
     its surface as ``surfaces/tiny.parquet``, both under ``tmp_path``."""
-    from gpal.storage import write_surface, write_trace
+    from gpal.traces.storage import write_surface, write_trace
 
     surface, config, trace = tiny_trace
     path = tmp_path / "traces" / "good.parquet"

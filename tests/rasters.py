@@ -10,7 +10,7 @@ import rasterio
 from rasterio.errors import NotGeoreferencedWarning
 from rasterio.transform import Affine
 
-from gpal.surfaces import load_catalog
+from gpal.data.surfaces import load_catalog
 
 #: The lunar crops' CRS, as the surface catalog gives it (south polar stereographic).
 MOON_CRS = load_catalog()["lunar_3km"].raster_crs

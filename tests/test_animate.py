@@ -17,10 +17,10 @@ from conftest import CHEAP_FIT
 from PIL import Image
 from workflow_runs import run_gpal
 
-from gpal.animate import frame_steps, replay
-from gpal.database import build_database
+from gpal.database.build import build_database
+from gpal.figures.animate import frame_steps, replay
 from gpal.gp.schedule import FitSettings
-from gpal.simulate import TrialConfig, run_trial
+from gpal.trial.simulate import TrialConfig, run_trial
 
 #: Seconds a render may take on a loaded machine (it needs a few when the machine is idle).
 SLOW = 600

@@ -29,7 +29,7 @@ from rasterio.transform import Affine
 from rasters import MOON_CRS, write_geotiff
 from workflow_runs import copy_workflow, gpal_in_process, shared_mirror, snakemake
 
-from gpal.surfaces import DEM_FILE, LAMP_FILE
+from gpal.data.surfaces import DEM_FILE, LAMP_FILE
 
 LAMP_SHA256 = "93a02847357ebda5b1caa08d7c47e7155ad7947111b00bb8fef3ab83e623d4c5"
 MIRROR = shared_mirror()
@@ -387,7 +387,7 @@ CASES: dict[str, Case] = {
         lambda root: ["grid-surface", "--surface", "parabola", "--out", "/proc/gpal/p.parquet"],
         ("output folder /proc/gpal is not writable", "choose another --out"),
     ),
-    # the workflow config (validated against src/gpal/config.schema.yaml)
+    # the workflow config (validated against src/gpal/config/config.schema.yaml)
     "config key typo under a strategy": Case(
         _config(_sub('gpal: {horizons: ["1", "3", "global"], seeds: 6}', "gpal: {seedz: 6}")),
         ("config: unknown key 'seedz' under strategies.gpal", "allowed are fit, horizons, seeds"),
@@ -400,7 +400,11 @@ CASES: dict[str, Case] = {
     ),
     "config horizon 0": Case(
         _config(_sub('gpal: {horizons: ["1", "3",', 'gpal: {horizons: ["0", "3",')),
-        ("config: strategies.gpal.horizons.0", "'0' does not match", "config.schema.yaml"),
+        (
+            "config: strategies.gpal.horizons.0",
+            "'0' does not match",
+            "config.schema.yaml",
+        ),
         **SNAKEMAKE,
     ),
     "nested --config value (arrives as text)": Case(

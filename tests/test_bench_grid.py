@@ -11,7 +11,7 @@ import pytest
 from workflow_runs import TWO_TRIALS, TWO_TRIALS_RESULTS, copy_workflow, snakemake_env
 
 from gpal.benchmarks.grid import busy_cpu_seconds, readme_lines
-from gpal.readme_blocks import replace_block
+from gpal.studies.readme_blocks import replace_block
 
 
 def _repository(path: Path) -> Path:

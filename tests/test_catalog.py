@@ -24,9 +24,9 @@ from rasterio.transform import Affine
 from rasters import MOON_CRS, write_geotiff
 from workflow_runs import shared_mirror
 
-from gpal.dem import DemRecipe, Window, derive_dem
-from gpal.lunar import RasterError
-from gpal.surfaces import (
+from gpal.data.dem import DemRecipe, Window, derive_dem
+from gpal.data.lunar import RasterError
+from gpal.data.surfaces import (
     CATALOG,
     DEM_FILE,
     LAMP_FILE,

@@ -11,7 +11,8 @@ import pandas as pd
 import pytest
 import scipy.stats
 
-from gpal.causes import (
+from gpal.database.build import build_database
+from gpal.studies.causes import (
     DEFINITION,
     DESIGN,
     MIN_DISTINCT,
@@ -23,11 +24,19 @@ from gpal.causes import (
     find_cause,
     of_summaries,
 )
-from gpal.checks import NOT, Claim, Design, Results, explain, in_range, lowest, reference_line
-from gpal.database import build_database
-from gpal.reproduction import script_definitions
-from gpal.simulate import TrialConfig, run_trial
-from gpal.storage import write_surface, write_trace
+from gpal.studies.paper.values import script_definitions
+from gpal.studies.verdicts import (
+    NOT,
+    Claim,
+    Design,
+    Results,
+    explain,
+    in_range,
+    lowest,
+    reference_line,
+)
+from gpal.traces.storage import write_surface, write_trace
+from gpal.trial.simulate import TrialConfig, run_trial
 
 
 def _median(values: np.ndarray, low: float, high: float) -> Statistic:
@@ -138,8 +147,8 @@ def test_a_miss_gpal_meets_with_the_scripts_choice_is_a_departure() -> None:
     """The scripts reproduce a claim and gpal does not; re-checked on the trials of gpal's
     run with the scripts' choice (here: another configuration's trials stand in), it holds
     (*departure*) or still misses (*gpal differs*, the re-check in its evidence)."""
-    from gpal.checks import Choice, authors_outcome, verdict_row
-    from gpal.reproduction import with_choice
+    from gpal.studies.paper.values import with_choice
+    from gpal.studies.verdicts import Choice, authors_outcome, verdict_row
 
     def swap(gpal: Results, choices: Results) -> Results:
         return Results(choices.trials.assign(strategy="a"))

@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 from workflow_runs import gpal_in_process, run_gpal
 
+from gpal.data.grid import Grid
+from gpal.data.surfaces import Surface
 from gpal.gp.schedule import DEFAULT_MODE
-from gpal.grid import Grid
-from gpal.storage import read_metadata, read_trace, write_surface
-from gpal.surfaces import Surface
+from gpal.traces.storage import read_metadata, read_trace, write_surface
 
 BASE = {"--surface": "parabola", "--strategy": "gpal", "--horizon": "1", "--seed": "0"}
 
@@ -172,7 +172,7 @@ def test_version_names_the_package_version(tmp_path) -> None:
 
 def test_gpal_trial_takes_the_pipelines_fit_mode_and_says_which(tmp_path) -> None:
     from gpal.gp.schedule import DEFAULT_MODE
-    from gpal.storage import read_metadata
+    from gpal.traces.storage import read_metadata
 
     out = tmp_path / "t.parquet"
     done = run_gpal(

@@ -1,4 +1,4 @@
-"""Every column of the study database is described, from one source (gpal.column_docs),
+"""Every column of the study database is described, from one source (gpal.database.columns),
 inside the database and in the docs that list them."""
 
 from __future__ import annotations
@@ -11,8 +11,8 @@ import pytest
 from conftest import CHEAP_FIT, small_database
 from workflow_runs import REPO
 
-from gpal.column_docs import TABLES, column_lines
-from gpal.simulate import TrialConfig
+from gpal.database.columns import TABLES, column_lines
+from gpal.trial.simulate import TrialConfig
 
 
 @pytest.fixture(scope="module")
@@ -64,9 +64,9 @@ def test_the_docs_list_the_columns_as_described_in_code(doc: str) -> None:
     assert block, f"{doc} has no database-columns block"
     listed = [line.removeprefix("- ") for line in block.group(1).splitlines()]
     assert listed == column_lines(), (
-        f"{doc}'s columns differ from gpal.column_docs.TABLES: rewrite the block with "
-        f"gpal.readme_blocks.replace_block(Path('{doc}'), 'database-columns', "
-        "gpal.column_docs.column_lines())"
+        f"{doc}'s columns differ from gpal.database.columns.TABLES: rewrite the block with "
+        f"gpal.studies.readme_blocks.replace_block(Path('{doc}'), 'database-columns', "
+        "gpal.database.columns.column_lines())"
     )
 
 

@@ -8,11 +8,11 @@ from pathlib import Path
 import duckdb
 import pytest
 
-from gpal.database import build_database
-from gpal.database_combine import combine_databases
-from gpal.database_read import DatabaseError
-from gpal.simulate import TrialConfig, run_trial
-from gpal.storage import write_surface, write_trace
+from gpal.database.build import build_database
+from gpal.database.combine import combine_databases
+from gpal.database.read import DatabaseError
+from gpal.traces.storage import write_surface, write_trace
+from gpal.trial.simulate import TrialConfig, run_trial
 
 
 def _database(root: Path, surface, implementation: str, seeds: tuple[int, ...]) -> Path:

@@ -1,4 +1,4 @@
-"""Tests of gpal.dem: the 240 m DEM derived from its public image, other encodings, errors.
+"""Tests of gpal.data.dem: the 240 m DEM derived from its public image, other encodings, errors.
 
 The public image ``height_rg.png`` and the GeoTIFF decoded from it are read in place
 from the raw-data mirror (GPAL_RAW_MIRROR, default ``<repo>/../shared/data``); the
@@ -16,8 +16,8 @@ from rasterio.transform import Affine
 from rasters import MOON_CRS, write_geotiff
 from workflow_runs import shared_mirror
 
-from gpal.dem import DERIVED_NODATA, DemRecipe, Window, derive_dem
-from gpal.lunar import RasterError
+from gpal.data.dem import DERIVED_NODATA, DemRecipe, Window, derive_dem
+from gpal.data.lunar import RasterError
 
 MIRROR = shared_mirror()
 PNG = MIRROR / "dem" / "height_rg.png"

@@ -25,7 +25,7 @@ from workflow_runs import (
     trace_digest,
 )
 
-from gpal.trace_schema import TIMING_COLUMNS
+from gpal.traces.schema import TIMING_COLUMNS
 
 pytestmark = pytest.mark.pipeline
 

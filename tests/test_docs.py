@@ -14,7 +14,7 @@ import tomllib
 import pytest
 from workflow_runs import REPO
 
-from gpal import trace_schema
+from gpal.traces import schema as trace_schema
 
 #: The workspace's folders beside the repository (the specification, the paper, the data).
 OUTSIDE = re.compile(r"\.\./(shared|paper|spec)\b|ALGORITHM\.md")
@@ -65,9 +65,9 @@ def test_results_readme_lists_the_trace_columns_as_described_in_code() -> None:
     assert block, "results/README.md has no trace-columns block"
     listed = [line.removeprefix("- ") for line in block.group(1).splitlines()]
     assert listed == trace_schema.trace_column_lines(), (
-        "results/README.md's trace columns differ from gpal.trace_schema.COLUMN_DOCS: rewrite the "
-        "block with gpal.readme_blocks.replace_block(Path('results/README.md'), "
-        "'trace-columns', gpal.trace_schema.trace_column_lines())"
+        "results/README.md's trace columns differ from gpal.traces.schema.COLUMN_DOCS: rewrite the "
+        "block with gpal.studies.readme_blocks.replace_block(Path('results/README.md'), "
+        "'trace-columns', gpal.traces.schema.trace_column_lines())"
     )
 
 

@@ -24,8 +24,8 @@ from rasterio.transform import Affine
 from rasters import write_geotiff
 from workflow_runs import gpal_in_process
 
-import gpal.database_write
-from gpal.database import build_database
+import gpal.database.write
+from gpal.database.build import build_database
 
 PREVIOUS = b"the previous version of this file\n"
 FAKE_RAW = b"raw bytes standing in for a raster\n" * 64
@@ -185,7 +185,7 @@ def test_a_database_that_reads_back_short_is_refused(
 ) -> None:
     """The check after the checkpoint compares row counts: a file that lost rows (here a
     table emptied behind the writer's back) never replaces the database."""
-    from gpal.database_read import DatabaseError
+    from gpal.database.read import DatabaseError
 
     root = good_trace.parent.parent
     surface = root / "surfaces" / "tiny.parquet"
@@ -201,7 +201,7 @@ def test_a_database_that_reads_back_short_is_refused(
                 con.execute("DELETE FROM surface_cells")
         return real_connect(path, read_only=read_only, **options)
 
-    monkeypatch.setattr(gpal.database_write.duckdb, "connect", connect)
+    monkeypatch.setattr(gpal.database.write.duckdb, "connect", connect)
     with pytest.raises(DatabaseError, match="surface_cells"):
         build_database([good_trace], [surface], out)
     assert out.read_bytes() == before

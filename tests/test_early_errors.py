@@ -10,12 +10,12 @@ import pyarrow.parquet as pq
 import pytest
 from workflow_runs import REPO, copy_workflow, gpal_in_process, snakemake
 
-from gpal.database import build_database
+from gpal.config.settings import settings_json_schema
+from gpal.database.build import build_database
 from gpal.gp.schedule import FitSettings
-from gpal.settings import settings_json_schema
-from gpal.simulate import TrialConfig
-from gpal.storage import read_metadata
-from gpal.trace_schema import TRACE_SCHEMA_VERSION
+from gpal.traces.schema import TRACE_SCHEMA_VERSION
+from gpal.traces.storage import read_metadata
+from gpal.trial.simulate import TrialConfig
 
 TRIAL = ["trial", "--surface", "parabola", "--strategy", "gpal", "--seed", "0"]
 
@@ -82,7 +82,10 @@ CONFIG_CASES = {
     ),
     "a horizon the strategy does not declare": (
         'strategies:\n  gpal: {horizons: ["1", "2"], seeds: 1}\n',
-        ["strategies.gpal.horizons: '2' is not a horizon of gpal", "declared horizons 1, 3"],
+        [
+            "strategies.gpal.horizons: '2' is not a horizon of gpal",
+            "declared horizons 1, 3",
+        ],
     ),
     "a validation horizon gpal does not declare": (
         'validation:\n  horizons: ["5"]\n',
@@ -150,7 +153,7 @@ def test_traces_carry_their_schema_version_and_older_ones_stay_readable(
 
 
 def test_config_error_is_one_config_line_that_exits_with_status_1() -> None:
-    from gpal.settings import config_error
+    from gpal.config.settings import config_error
 
     error = config_error("trial.n0 = 300 is not below the budget: lower n0\n  (details)")
     assert isinstance(error, SystemExit)
@@ -180,7 +183,7 @@ def test_a_number_yaml_reads_as_text_is_named_with_the_way_to_write_it() -> None
     how to write the number."""
     import yaml
 
-    from gpal.settings import SettingsError, check, config_schema
+    from gpal.config.settings import SettingsError, check, config_schema
 
     config = yaml.safe_load((REPO / "workflow" / "config.yaml").read_text())
     config["trial"] |= yaml.safe_load("variance_stop: 1e-9")

@@ -19,24 +19,20 @@ import pyarrow.parquet as pq
 import pytest
 import torch
 
-from gpal.benchmarks import (
-    compare_fit_modes,
-    fit_rule,
-    fit_traces,
-    old_rule,
-    speed_analysis,
-    speed_report,
-)
+from gpal.benchmarks import speed_analysis, speed_report
 from gpal.benchmarks.gradient import refit_with_optimizer_class
+from gpal.data.surfaces import Surface
 from gpal.gp.fit import NegativeLogLikelihood, adam_fit, train
 from gpal.gp.learner import Learner
 from gpal.gp.model import DTYPE, default_raw_vector, load_raw_vector, new_model, raw_vector
 from gpal.gp.posterior import GridPosterior
 from gpal.gp.schedule import FitSettings, due_for_refit
-from gpal.simulate import TrialConfig, run_trial
-from gpal.storage import to_table
-from gpal.surfaces import Surface
-from gpal.trace_schema import TIMING_COLUMNS
+from gpal.traces.schema import TIMING_COLUMNS
+from gpal.traces.storage import to_table
+from gpal.trial.simulate import TrialConfig, run_trial
+from gpal.validation import compare as compare_fit_modes
+from gpal.validation import rule as fit_rule
+from gpal.validation import traces as fit_traces
 
 Factory = Callable[..., Surface]
 #: A schedule that refits densely, then sparsely, within a 13-sample tiny trial.
@@ -224,47 +220,10 @@ def test_a_refit_loads_the_fitted_values_into_the_model() -> None:
     np.testing.assert_allclose(raw_vector(learner.model).numpy(), raw.numpy(), atol=1e-12)
 
 
-def test_old_iqr_rule_puts_the_candidate_median_in_the_reference_iqr() -> None:
-    """The withdrawn rule, kept for the self-check shown as information."""
-    reference = np.array([1.0, 2.0, 3.0, 4.0, 5.0])
-    inside = old_rule.iqr_rule(reference, np.array([2.5, 3.5, 9.0]))
-    outside = old_rule.iqr_rule(reference, np.array([4.5, 5.0, 6.0]))
-    missing = old_rule.iqr_rule(reference, np.full(3, np.nan))
-    few = old_rule.iqr_rule(np.array([1.0, np.nan]), reference)
-    assert (inside.q1, inside.q3, inside.candidate_median) == (2.0, 4.0, 3.5)
-    assert [r.status for r in (inside, outside, missing, few)] == [
-        "inside",
-        "outside",
-        "fast has no value",
-        "n/a",
-    ]
-
-
-def test_self_check_applies_the_rule_to_each_mode_against_itself() -> None:
-    """First half of the seeds (median) against the second half (IQR), per mode."""
-    rows = []
-    for mode, second_half in (("paper", [1.0, 2.0, 3.0]), ("fast", [10.0, 11.0, 12.0])):
-        values = [1.5, 2.0, 2.5, *second_half]  # seeds 0-2, then seeds 3-5
-        for seed, value in enumerate(values):
-            row = {"mode": mode, "surface": "s", "horizon": "3", "seed": seed}
-            rows.append(row | {name: value for name in fit_rule.METRICS})
-    check = old_rule.self_check(pd.DataFrame(rows))
-    assert len(check) == 2 * len(fit_rule.METRICS)
-    status = check.groupby("mode")["status"].unique()
-    assert list(status["paper"]) == ["inside"]  # median 2.0 inside [1.5, 2.5]
-    assert list(status["fast"]) == ["outside"]  # median 2.0 outside [10.5, 11.5]
-    assert set(check["candidate_seeds"]) == {"0-2"} and set(check["reference_seeds"]) == {"3-5"}
-    lines = old_rule.self_check_lines(check)
-    fast_row = next(line for line in lines if line.startswith("| fast "))
-    assert f"| {len(fit_rule.METRICS)} | {len(fit_rule.METRICS)} |" in fast_row
-    too_few = old_rule.self_check(pd.DataFrame(rows).query("seed < 4"))  # 2 seeds per half
-    assert too_few.empty and "needs at least" in old_rule.self_check_lines(too_few)[-1]
-
-
 def test_validate_end_to_end_on_traces(
     traces: dict[str, pd.DataFrame], tiny: Surface, tmp_path: Path
 ) -> None:
-    from gpal.database import surface_facts
+    from gpal.database.build import surface_facts
 
     for mode, trace in traces.items():
         for seed in (0, 1):
@@ -280,14 +239,12 @@ def test_validate_end_to_end_on_traces(
     assert set(table["status"]) == {"too few pairs"}  # two seeds: fewer pairs than a cell needs
     text = (tmp_path / "out" / "fast_vs_paper.md").read_text()
     assert text.rstrip().splitlines()[-1] == verdict.line()
-    for part in ("Part 1", "Part 2", "Part 3", "Part 4", "Old rule (withdrawn)"):
+    for part in ("Part 1", "Part 2", "Part 3", "Part 4"):
         assert f"## {part}" in text or f"### {part}" in text
     assert (tmp_path / "out" / "fast_vs_paper_cells.png").exists()
     paths = fit_traces.path_agreement(index)
     assert list(paths["seed"]) == [0, 1] and set(paths["samples"]) == {len(traces["paper"])}
     assert "Path agreement" in text
-    assert "Self-check of the rule" in text  # two seeds: too few, and the report says so
-    assert (tmp_path / "out" / "fast_vs_paper_self_check.csv").exists()
 
 
 def test_first_divergence_is_the_first_sample_where_paths_differ() -> None:

@@ -6,7 +6,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
-from gpal.figures import curves_by_config
+from gpal.figures.style import curves_by_config
 from gpal.strategies import REGISTRY, declared_configs
 
 BUILT_IN = ("spiral", "boustrophedon", "gpal", "gpal_jump", "gpal_norm", "spiral_thinned")
@@ -65,8 +65,8 @@ def test_identical_runs_are_one_point_marked_as_such_in_the_box_plots(
     import duckdb
     from conftest import CHEAP_FIT, small_database
 
-    import gpal.plotting
-    from gpal.simulate import TrialConfig
+    import gpal.figures.plots
+    from gpal.trial.simulate import TrialConfig
 
     configs = [
         TrialConfig("tiny", strategy, horizon, seed=seed, n0=3, fit=CHEAP_FIT)
@@ -80,12 +80,12 @@ def test_identical_runs_are_one_point_marked_as_such_in_the_box_plots(
             "distance_to_converge = 2.0 + seed * (strategy = 'gpal')::INT, rmse_at_converge = 0.1"
         )
     figures = []
-    monkeypatch.setattr(gpal.plotting, "save_figure", lambda fig, out: figures.append(fig))
+    monkeypatch.setattr(gpal.figures.plots, "save_figure", lambda fig, out: figures.append(fig))
     with duckdb.connect(str(tmp_path / "gpal.duckdb"), read_only=True) as con:
         summary = con.execute(
             "SELECT strategy, trials, distinct_runs, converged_trials FROM summary"
         ).df()
-        gpal.plotting.plot_boxplots(con, "tiny", tmp_path / "box.png")
+        gpal.figures.plots.plot_boxplots(con, "tiny", tmp_path / "box.png")
     assert dict(zip(summary.strategy, summary.distinct_runs, strict=True)) == {
         "gpal": 2,
         "spiral": 1,
@@ -109,17 +109,17 @@ def test_an_example_says_best_trial_only_when_its_trial_converged(
     import duckdb
     from conftest import CHEAP_FIT, small_database
 
-    import gpal.plotting
-    from gpal.simulate import TrialConfig
+    import gpal.figures.plots
+    from gpal.trial.simulate import TrialConfig
 
     config = TrialConfig("tiny", "gpal", "1", seed=0, n0=3, fit=CHEAP_FIT)
     small_database(tmp_path, make_surface(5), [config])
     figures = []
-    monkeypatch.setattr(gpal.plotting, "save_figure", lambda fig, out: figures.append(fig))
+    monkeypatch.setattr(gpal.figures.plots, "save_figure", lambda fig, out: figures.append(fig))
     for converged in (False, True):
         with duckdb.connect(str(tmp_path / "gpal.duckdb")) as con:
             con.execute("UPDATE metrics SET converged = ?", [converged])
-            gpal.plotting.plot_example(con, "tiny", "gpal", tmp_path / "example.png")
+            gpal.figures.plots.plot_example(con, "tiny", "gpal", tmp_path / "example.png")
     titles = [fig._suptitle.get_text() for fig in figures]
     assert titles[0].endswith("(lowest final RMSE; none of its trials converged)"), titles
     assert titles[1].endswith("(best trial)"), titles
@@ -143,8 +143,8 @@ def test_every_figure_kind_keeps_its_legends_off_the_data_and_labels_its_axes(
     import duckdb
     from conftest import CHEAP_FIT, small_database
 
-    import gpal.plotting
-    from gpal.simulate import TrialConfig
+    import gpal.figures.plots
+    from gpal.trial.simulate import TrialConfig
 
     configs = [  # paths over every cell: no corner of a map is free of data
         TrialConfig("tiny", strategy, horizon, seed=0, n0=3, budget_samples=49, fit=CHEAP_FIT)
@@ -152,12 +152,12 @@ def test_every_figure_kind_keeps_its_legends_off_the_data_and_labels_its_axes(
     ]
     small_database(tmp_path, make_surface(7), configs)
     figures = []
-    monkeypatch.setattr(gpal.plotting, "save_figure", lambda fig, out: figures.append(fig))
+    monkeypatch.setattr(gpal.figures.plots, "save_figure", lambda fig, out: figures.append(fig))
     with duckdb.connect(str(tmp_path / "gpal.duckdb"), read_only=True) as con:
-        gpal.plotting.plot_learning_curves(con, "tiny", tmp_path / "c.png")
-        gpal.plotting.plot_example(con, "tiny", "gpal", tmp_path / "e.png")
-        gpal.plotting.plot_example(con, "tiny", "spiral", tmp_path / "s.png")
-        gpal.plotting.plot_boxplots(con, "tiny", tmp_path / "b.png")
+        gpal.figures.plots.plot_learning_curves(con, "tiny", tmp_path / "c.png")
+        gpal.figures.plots.plot_example(con, "tiny", "gpal", tmp_path / "e.png")
+        gpal.figures.plots.plot_example(con, "tiny", "spiral", tmp_path / "s.png")
+        gpal.figures.plots.plot_boxplots(con, "tiny", tmp_path / "b.png")
     for fig in figures:
         fig.canvas.draw()
         renderer = fig.canvas.get_renderer()
@@ -190,8 +190,8 @@ def test_a_noisy_surfaces_panel_is_the_field_its_first_seed_reads(tmp_path, make
     import duckdb
     from conftest import CHEAP_FIT, small_database
 
-    from gpal.plotting import observed_field
-    from gpal.simulate import TrialConfig
+    from gpal.figures.plots import observed_field
+    from gpal.trial.simulate import TrialConfig
 
     config = TrialConfig("tiny", "gpal", "1", seed=0, n0=3, fit=CHEAP_FIT)
     _, (trace,) = small_database(tmp_path, make_surface(7, noise="gaussian"), [config])
@@ -204,7 +204,7 @@ def test_a_noisy_surfaces_panel_is_the_field_its_first_seed_reads(tmp_path, make
 
 
 def test_a_figure_heading_names_a_field_only_where_the_surface_does_not() -> None:
-    from gpal.figures import surface_heading
+    from gpal.figures.style import surface_heading
 
     assert surface_heading("parabola_noisy", "parabola f(x1, x2)") == "parabola_noisy"
     assert surface_heading("townsend", "Townsend function f(x1, x2)") == "townsend"

@@ -8,13 +8,14 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from gpal.benchmarks import fit_rule, shadow
-from gpal.benchmarks.fit_rule import Verdict
+from gpal.data.surfaces import Surface
+from gpal.database.metrics import SurfaceFacts
 from gpal.gp.schedule import FitSettings
-from gpal.metrics import SurfaceFacts
-from gpal.simulate import TrialConfig, run_trial
-from gpal.surfaces import Surface
-from gpal.trace_schema import TIMING_COLUMNS
+from gpal.traces.schema import TIMING_COLUMNS
+from gpal.trial.simulate import TrialConfig, run_trial
+from gpal.validation import rule as fit_rule
+from gpal.validation import shadow
+from gpal.validation.rule import Verdict
 
 FACTS = SurfaceFacts(cells=441, truth_min=0.0, truth_max=2.0, argmin_x1=0, argmin_x2=0, dx=0.1)
 

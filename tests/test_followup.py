@@ -11,11 +11,9 @@ import pytest
 from test_pipeline import job_counts
 from workflow_runs import copy_workflow, snakemake
 
-from gpal.causes import CAUSES, DEFINITION, DESIGN, SPREAD
-from gpal.checks import NOT, NOT_RUN, PARTLY, REPRODUCED, Results
-from gpal.database import build_database
-from gpal.followup import FINDING_COLUMNS, evaluate
-from gpal.followup_claims import (
+from gpal.database.build import build_database
+from gpal.studies.causes import CAUSES, DEFINITION, DESIGN, SPREAD
+from gpal.studies.followup.claims import (
     CONVENTIONAL,
     FINDINGS,
     METRICS,
@@ -25,8 +23,10 @@ from gpal.followup_claims import (
     label,
     ratio_to_conventional,
 )
-from gpal.simulate import TrialConfig, run_trial
-from gpal.storage import write_surface, write_trace
+from gpal.studies.followup.report import FINDING_COLUMNS, evaluate
+from gpal.studies.verdicts import NOT, NOT_RUN, PARTLY, REPRODUCED, Results
+from gpal.traces.storage import write_surface, write_trace
+from gpal.trial.simulate import TrialConfig, run_trial
 
 
 def _results(means: dict[tuple[str, str], dict[str, float]], spread: float = 0.01) -> Results:
@@ -70,7 +70,7 @@ def test_a_distance_finding_met_with_squared_steps_has_cause_definition() -> Non
 def test_the_authors_scripts_decide_whose_miss_it_is() -> None:
     """A miss the scripts share is *reference*; one they avoid, under our definitions or
     their squared steps (D4), is *gpal differs*, its evidence keeping gpal's own cause."""
-    from gpal.causes import GPAL_DIFFERS, REFERENCE
+    from gpal.studies.causes import GPAL_DIFFERS, REFERENCE
 
     claim = next(c for c in FINDINGS if c.text == "best d_c: 2 dx")
     ours = _results({ONE: {"d_c": 0.5, "d_c_sq": 0.5}})  # gpal misses under both
@@ -89,7 +89,7 @@ def test_a_miss_both_implementations_reproduce_under_one_definition_is_definitio
     """gpal misses under its own definitions and holds under the squared steps (D4); the
     scripts hold only under D4 too: the same definition explains both, so it is not
     *gpal differs* (which would compare their D4 with our Euclidean steps)."""
-    from gpal.causes import GPAL_DIFFERS
+    from gpal.studies.causes import GPAL_DIFFERS
 
     claim = next(c for c in FINDINGS if c.text == "best d_c: 2 dx")
     ours = _results({ONE: {"d_c": 0.5}, TWO: {"d_c_sq": 0.2}})
@@ -104,7 +104,7 @@ def test_a_finding_whose_rivals_the_scripts_did_not_run_is_not_checked_on_theirs
     """Best d_c among every policy, on scripts' trials lacking the 1 dx policy that wins
     on gpal's: their cell says so instead of a verdict over fewer rivals; a finding
     that needs only what they ran is still checked on theirs."""
-    from gpal.checks import NEEDS_OTHERS
+    from gpal.studies.verdicts import NEEDS_OTHERS
 
     ours = _results({ONE: {"d_c": 0.5}})
     theirs = _results({ONE: {"d_c": 0.5}})

@@ -7,12 +7,12 @@ import numpy as np
 import pytest
 import torch
 
+from gpal.data.grid import Grid
 from gpal.gp.fit import train
 from gpal.gp.learner import Learner
 from gpal.gp.model import DTYPE, MIN_NOISE, hyperparameters, new_model
 from gpal.gp.posterior import GridPosterior
 from gpal.gp.schedule import FitSettings
-from gpal.grid import Grid
 
 GRID = Grid(np.linspace(-1, 1, 6), np.linspace(-1, 1, 6))
 GRID_X = torch.as_tensor(GRID.coords, dtype=DTYPE)

@@ -1,11 +1,11 @@
-"""Grid raveling, coordinates, Chebyshev squares and neighbourhoods (gpal.grid)."""
+"""Grid raveling, coordinates, Chebyshev squares and neighbourhoods (gpal.data.grid)."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from gpal.grid import RAVEL_ORDER, Grid
+from gpal.data.grid import RAVEL_ORDER, Grid
 
 
 @pytest.fixture

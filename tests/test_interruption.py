@@ -28,7 +28,7 @@ from workflow_runs import (
     trace_digest,
 )
 
-from gpal.storage import read_trace
+from gpal.traces.storage import read_trace
 
 pytestmark = pytest.mark.pipeline
 

@@ -1,4 +1,4 @@
-"""Tests of gpal.lunar: the paper's crop on the shared rasters, and every RasterError.
+"""Tests of gpal.data.lunar: the paper's crop on the shared rasters, and every RasterError.
 
 The shared rasters are read in place from the raw-data mirror (env var
 GPAL_RAW_MIRROR, default ``<repo>/../shared/data``) and never copied into the repo;
@@ -17,7 +17,7 @@ import rasterio
 from rasterio.transform import Affine
 from rasters import MOON_CRS, write_geotiff
 
-from gpal.lunar import RasterCrop, RasterError, crop_lunar
+from gpal.data.lunar import RasterCrop, RasterError, crop_lunar
 
 RAW_MIRROR = Path(
     os.environ.get("GPAL_RAW_MIRROR", Path(__file__).resolve().parents[2] / "shared" / "data")

@@ -6,7 +6,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from gpal.metrics import MIN_SETTLED, SurfaceFacts, settle, trial_metrics
+from gpal.database.metrics import MIN_SETTLED, SurfaceFacts, settle, trial_metrics
 
 # e0 = 1.0, ef = 0.1, band = 0.02 * 0.9 = 0.018: 0.15 is outside, 0.11 is inside.
 HEAD = [1.0, 0.6, 0.3, 0.15, 0.11]

@@ -132,7 +132,7 @@ def test_second_run_has_nothing_to_do(tiny_run):
 
 def test_changing_one_strategy_reruns_only_its_trials(tiny_run, tmp_path):
     """Another setting for one strategy is another study, refused in the study's folder
-    (gpal.study_record); once its record is removed, as the refusal says, only that
+    (gpal.config.study_record); once its record is removed, as the refusal says, only that
     strategy's trials are planned again."""
     workdir = tmp_path / "run"
     shutil.copytree(tiny_run, workdir, symlinks=True)  # the shared run stays untouched

@@ -1,4 +1,4 @@
-"""The plan a config makes (gpal.plan): budgets, fits, trial settings, cluster run times
+"""The plan a config makes (gpal.config.plan): budgets, fits, trial settings, cluster run times
 and the checks that need several fields, on the default study's config."""
 
 from __future__ import annotations
@@ -9,8 +9,8 @@ import pytest
 import yaml
 from workflow_runs import REPO
 
-from gpal import plan
-from gpal.surfaces import load_catalog
+from gpal.config import plan
+from gpal.data.surfaces import load_catalog
 
 CATALOG = load_catalog()
 

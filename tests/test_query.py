@@ -20,10 +20,10 @@ import pytest
 from conftest import CHEAP_FIT
 from workflow_runs import run_gpal
 
-from gpal.database import build_database
-from gpal.horizons import HORIZON_TYPE, horizon_order
-from gpal.simulate import TrialConfig, run_trial
-from gpal.storage import write_surface, write_trace
+from gpal.database.build import build_database
+from gpal.strategies.horizons import HORIZON_TYPE, horizon_order
+from gpal.traces.storage import write_surface, write_trace
+from gpal.trial.simulate import TrialConfig, run_trial
 
 
 @pytest.fixture(scope="module")

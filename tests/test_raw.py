@@ -1,7 +1,7 @@
 """Raw inputs: where each comes from, and the early stop of a run that cannot get one.
 
 `gpal obtain-raw`'s own failures are in tests/test_bad_inputs.py; here
-:func:`gpal.raw.source_problem` and the workflow's check before any job runs: with no
+:func:`gpal.data.raw.source_problem` and the workflow's check before any job runs: with no
 mirror and an unreachable URL, `snakemake -j2` ends with one line naming the file, its
 URL and `GPAL_RAW_MIRROR`, and writes nothing.
 """
@@ -15,8 +15,8 @@ import pytest
 import yaml
 from workflow_runs import REPO, copy_workflow, snakemake
 
-from gpal.raw import RawInputError, obtain, source_problem
-from gpal.surfaces import load_catalog
+from gpal.data.raw import RawInputError, obtain, source_problem
+from gpal.data.surfaces import load_catalog
 
 UNREACHABLE = "http://127.0.0.1:9/{name}"  # the discard port: connection refused at once
 

@@ -14,7 +14,7 @@ from pathlib import Path
 import duckdb
 from workflow_runs import REPO
 
-from gpal.database import build_database
+from gpal.database.build import build_database
 
 #: The README and the troubleshooting page it links to, where the recipes are written.
 DOCS = (REPO / "README.md").read_text() + (REPO / "docs" / "troubleshooting.md").read_text()

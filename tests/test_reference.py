@@ -11,12 +11,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from gpal.grid import Grid
+from gpal.data.grid import Grid
+from gpal.data.surfaces import Surface
 from gpal.reference.harness import load_run, run_script, save_run, statement_policy
 from gpal.reference.reader import ReferenceReadError, cell_map, policy_trace, reference_traces
 from gpal.reference.scripts import Policy, Script
 from gpal.reference.standin import FACTOR, NODATA, standin_values
-from gpal.surfaces import Surface
 
 #: A script shaped like the authors': module-level state with one-letter suffixes, a GP
 #: per sample, and policy a's loop spinning forever once no cell is left (their D6).
@@ -148,8 +148,8 @@ def test_the_seed_papers_science_blind_script_runs_patched_along_its_path(
     samples: its trace follows its spiral (not the cells 10, 11, 12 it measures distance
     along, D11), every sample from the 10th on has a model, and it ends with path_end."""
     from gpal.cli import main
-    from gpal.storage import read_trace, write_surface
-    from gpal.surfaces import build_surface, load_catalog
+    from gpal.data.surfaces import build_surface, load_catalog
+    from gpal.traces.storage import read_trace, write_surface
 
     surface = build_surface(load_catalog()["parabola"])
     write_surface(surface, tmp_path / "parabola.parquet")
@@ -311,9 +311,9 @@ def test_a_script_run_on_another_grid_or_field_is_refused(fake_run) -> None:
 def test_an_authors_trace_passes_the_trace_checks_and_enters_the_database_as_authors(
     tmp_path: Path, fake_run
 ) -> None:
-    from gpal.database import build_database
-    from gpal.storage import write_surface, write_trace
-    from gpal.trace_checks import trace_problem
+    from gpal.database.build import build_database
+    from gpal.traces.checks import trace_problem
+    from gpal.traces.storage import write_surface, write_trace
 
     surface = square_surface(np.array([0.0, 2.0, 1.0, 3.0]))
     write_surface(surface, tmp_path / "square.parquet")
@@ -395,8 +395,8 @@ SAVED_RUN = Path(__file__).parent / "data" / "reference_conventional_parabola_un
 
 
 def test_the_reader_turns_a_saved_run_of_the_real_script_into_a_gpal_trace() -> None:
+    from gpal.data.surfaces import build_surface, load_catalog
     from gpal.reference.scripts import script
-    from gpal.surfaces import build_surface, load_catalog
 
     run, about = load_run(SAVED_RUN)
     assert about["script"] == "conventional" and about["max_iterations"] == 4

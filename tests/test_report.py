@@ -11,11 +11,11 @@ import pandas as pd
 import pytest
 from workflow_runs import TINY_RESULTS, snakemake
 
-from gpal.causes import CAUSES
-from gpal.checks import NOT, NOT_RUN, PARTLY, REPRODUCED, range_verdict
 from gpal.cli import EXIT_USAGE
-from gpal.paper_claims import CLAIMS, SURFACE_TITLES
-from gpal.readme_blocks import update_readme
+from gpal.studies.causes import CAUSES
+from gpal.studies.paper.claims import CLAIMS, SURFACE_TITLES
+from gpal.studies.readme_blocks import update_readme
+from gpal.studies.verdicts import NOT, NOT_RUN, PARTLY, REPRODUCED, range_verdict
 
 pytestmark = pytest.mark.pipeline
 

@@ -12,10 +12,10 @@ import pytest
 
 from gpal.gp.learner import FitRecord
 from gpal.gp.model import Hyperparameters
-from gpal.signals import SignalTracker, predictive_nlpd, relative_change
-from gpal.simulate import TrialConfig, run_trial
 from gpal.stopping import StoppingError, TruthFreeTrace, first_stop, make_rule
-from gpal.trace_schema import TIMING_COLUMNS
+from gpal.traces.schema import TIMING_COLUMNS
+from gpal.trial.signals import SignalTracker, predictive_nlpd, relative_change
+from gpal.trial.simulate import TrialConfig, run_trial
 
 HP = Hyperparameters(constant=0.3, outputscale=2.0, lengthscale1=0.5, lengthscale2=0.4, noise=0.1)
 

@@ -9,12 +9,12 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from gpal.data.surfaces import Surface
 from gpal.gp.schedule import FitSettings
-from gpal.seeding import stream
-from gpal.simulate import TrialConfig, TrialConfigError, budget, run_trial
 from gpal.strategies import StrategyError
-from gpal.surfaces import Surface
-from gpal.trace_schema import TIMING_COLUMNS
+from gpal.traces.schema import TIMING_COLUMNS
+from gpal.trial.seeding import stream
+from gpal.trial.simulate import TrialConfig, TrialConfigError, budget, run_trial
 
 Factory = Callable[..., Surface]
 

@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 from test_stopping import hand_made
 
-from gpal.stop_evaluation import (
+from gpal.stopping import RULES, TruthFreeTrace
+from gpal.stopping.evaluation import (
     CHOOSE,
     HELD_OUT,
     Trial,
@@ -18,8 +19,7 @@ from gpal.stop_evaluation import (
     outcome,
     split_seeds,
 )
-from gpal.stop_summary import goal_reached, goal_table, summarise
-from gpal.stopping import RULES, TruthFreeTrace
+from gpal.stopping.figures import goal_reached, goal_table, summarise
 
 ROWS = 60
 

@@ -11,7 +11,7 @@ import yaml
 from test_storage import older_trace
 from workflow_runs import REPO, gpal_in_process
 
-from gpal.database import build_database
+from gpal.database.build import build_database
 
 OUTPUTS = ("stopping.md", "stopping.csv", "stopping_trials.csv", "stopping.png")
 

@@ -12,9 +12,8 @@ import pytest
 import yaml
 
 from gpal import stopping
-from gpal.metrics import settle
-from gpal.settings import CONFIG_SCHEMA_FILE
-from gpal.stop_evaluation import Trial, stops
+from gpal.config.settings import CONFIG_SCHEMA_FILE
+from gpal.database.metrics import settle
 from gpal.stopping import (
     OTHER_COLUMNS,
     RULES,
@@ -28,7 +27,8 @@ from gpal.stopping import (
     held,
     make_rule,
 )
-from gpal.trace_schema import TRACE_SCHEMA
+from gpal.stopping.evaluation import Trial, stops
+from gpal.traces.schema import TRACE_SCHEMA
 
 N0 = 3  # models from the 3rd sample on: rows 0 and 1 hold no model
 

@@ -14,10 +14,13 @@ import pyarrow.parquet as pq
 import pytest
 
 import gpal
-from gpal import storage, trace_schema
-from gpal.grid import Grid
-from gpal.simulate import TrialConfig
-from gpal.storage import (
+from gpal.data.grid import Grid
+from gpal.data.surfaces import Surface
+from gpal.traces import schema as trace_schema
+from gpal.traces import storage
+from gpal.traces.checks import trace_problem
+from gpal.traces.schema import TRACE_SCHEMA
+from gpal.traces.storage import (
     TraceError,
     read_metadata,
     read_surface,
@@ -27,9 +30,7 @@ from gpal.storage import (
     write_surface,
     write_trace,
 )
-from gpal.surfaces import Surface
-from gpal.trace_checks import trace_problem
-from gpal.trace_schema import TRACE_SCHEMA
+from gpal.trial.simulate import TrialConfig
 
 Trial = tuple[Surface, TrialConfig, pd.DataFrame]
 

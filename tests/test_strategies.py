@@ -20,10 +20,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from gpal.data.grid import Grid
+from gpal.data.surfaces import Surface
 from gpal.gp.schedule import FitSettings
-from gpal.grid import Grid
-from gpal.simulate import TrialConfig, run_trial
-from gpal.storage import write_trace
 from gpal.strategies import (
     REGISTRY,
     StepView,
@@ -40,9 +39,10 @@ from gpal.strategies.blind import (
     spiral_waypoints,
     thinned_spiral_waypoints,
 )
-from gpal.surfaces import Surface
-from gpal.trace_checks import trace_problem
-from gpal.trace_schema import TIMING_COLUMNS
+from gpal.traces.checks import trace_problem
+from gpal.traces.schema import TIMING_COLUMNS
+from gpal.traces.storage import write_trace
+from gpal.trial.simulate import TrialConfig, run_trial
 
 # --- hand-derived blind paths -------------------------------------------------------
 
@@ -816,7 +816,7 @@ def test_a_plugin_that_breaks_the_rules_is_named_in_one_line(
     """An exception in a plugin's next_cell, or a choice that is no unvisited cell of the
     grid, stops the trial with one line naming the strategy, its file, the step and the
     value (negative cells would otherwise wrap around)."""
-    from gpal.simulate import StrategyFaultError
+    from gpal.trial.simulate import StrategyFaultError
 
     path = tmp_path / "faulty.py"
     path.write_text(FAULTY_PLUGIN)
@@ -837,7 +837,7 @@ def test_a_plugin_that_never_chooses_is_stopped_by_the_step_time_limit(
 ) -> None:
     """A plugin whose next_cell never returns (and catches every Exception) is stopped
     after ``step_seconds`` with one line naming it, the step and the limit."""
-    from gpal.simulate import StrategyFaultError
+    from gpal.trial.simulate import StrategyFaultError
 
     path = tmp_path / "faulty.py"
     path.write_text(FAULTY_PLUGIN)

@@ -140,9 +140,9 @@ def test_a_study_beside_another_leaves_its_folder_alone_and_a_clash_is_refused(
 
 def test_a_strategys_own_paper_fit_gets_a_paper_trials_cluster_run_time(tmp_path: Path) -> None:
     """sbatch -t follows each strategy's own fit mode: gpal set to paper on Townsend asks
-    for gpal.plan.trial_runtime's paper estimate, the fast spiral for the fast one."""
-    from gpal import plan
-    from gpal.surfaces import load_catalog
+    for gpal.config.plan.trial_runtime's paper estimate, the fast spiral for the fast one."""
+    from gpal.config import plan
+    from gpal.data.surfaces import load_catalog
 
     workdir = copy_workflow(tmp_path / "run")
     (workdir / "paper_gpal.yaml").write_text(

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from gpal.study_record import RECORD, folder_problem, read_record, study_record, write_record
+from gpal.config.study_record import RECORD, folder_problem, read_record, study_record, write_record
 
 CONFIG = {
     "trial": {"base_seed": 0, "n0": 10, "budget_fraction": 0.5, "fit": {"mode": "fast"}},

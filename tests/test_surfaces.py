@@ -8,9 +8,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from gpal.grid import RAVEL_ORDER, Grid
-from gpal.seeding import stream
-from gpal.surfaces import (
+from gpal.data.grid import RAVEL_ORDER, Grid
+from gpal.data.surfaces import (
     CATALOG,
     Surface,
     SurfaceError,
@@ -18,6 +17,7 @@ from gpal.surfaces import (
     build_surface,
     find_raw_files,
 )
+from gpal.trial.seeding import stream
 
 SD = float(np.sqrt(0.02))  # 0.1414...
 

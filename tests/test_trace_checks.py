@@ -25,15 +25,15 @@ import pytest
 import torch
 from workflow_runs import TINY_RESULTS, gpal_in_process, snakemake, trace_digest
 
-import gpal.database_write
+import gpal.database.write
 import gpal.gp.linalg
-from gpal.database import build_database
+from gpal.data.grid import Grid
+from gpal.data.surfaces import Surface
+from gpal.database.build import build_database
 from gpal.gp.model import DTYPE, MIN_NOISE, new_model
 from gpal.gp.posterior import GridPosterior
-from gpal.grid import Grid
-from gpal.simulate import TrialConfig, run_trial
-from gpal.storage import write_surface
-from gpal.surfaces import Surface
+from gpal.traces.storage import write_surface
+from gpal.trial.simulate import TrialConfig, run_trial
 
 # --- jitter -------------------------------------------------------------------------------
 
@@ -366,7 +366,7 @@ def test_failure_while_writing_leaves_no_half_written_database(
 ) -> None:
     """The build fails after the temporary database exists (bad SQL): the old one stays."""
     before = _sha256(database)
-    monkeypatch.setattr(gpal.database_write, "sql", lambda name: "SELECT * FROM no_such_table")
+    monkeypatch.setattr(gpal.database.write, "sql", lambda name: "SELECT * FROM no_such_table")
     root = good_trace.parent.parent
     with pytest.raises(Exception, match="no_such_table"):
         build_database([good_trace], [root / "surfaces" / "tiny.parquet"], database)

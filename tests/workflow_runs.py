@@ -25,7 +25,7 @@ import pandas as pd
 import pyarrow.parquet as pq
 import pytest
 
-from gpal.trace_schema import TIMING_COLUMNS
+from gpal.traces.schema import TIMING_COLUMNS
 
 REPO = Path(__file__).resolve().parents[1]
 TINY = "tests/config/tiny.yaml"

@@ -1,5 +1,5 @@
 # gpal default experiment: the paper's grid (Akemoto & Zhu), 192 trials.
-# Every key is validated against src/gpal/config.schema.yaml.
+# Every key is validated against src/gpal/config/config.schema.yaml.
 
 # Local folder searched recursively for the raw files by name (skipped if absent;
 # ../shared holds data/ and the authors' scripts in reference/);
@@ -60,7 +60,7 @@ derived_dems:
   #   catalog: {lunar_3km: {dem: Shoemaker_5mDEM_m.tif}, lunar_6km: {dem: Shoemaker_5mDEM_m.tif}}
 
 # Surface catalog entries added to (or overriding keys of) the one shipped with gpal,
-# src/gpal/catalog.yaml; keys and values: src/gpal/catalog.schema.yaml. A raster entry
+# src/gpal/data/catalog.yaml; keys and values: src/gpal/data/catalog.schema.yaml. A raster entry
 # names a raw_files or derived_dems file, e.g. a LAMP crop centred elsewhere:
 #   catalog:
 #     lamp_floor_3km: {kind: raster, raster: Shoemaker_250mLAMP-OnOffRatio.tif,

@@ -98,7 +98,6 @@ rule compare_fit_modes:
             caption="../report/fast_vs_paper.rst",
         ),
         csv=in_results("benchmarks/fast_vs_paper.csv"),
-        self_check=in_results("benchmarks/fast_vs_paper_self_check.csv"),
         claims=in_results("benchmarks/fast_vs_paper_claims.csv"),
         headline=in_results("benchmarks/fast_vs_paper_headline.txt"),
         shadow=in_results("benchmarks/fast_vs_paper_shadow.csv"),

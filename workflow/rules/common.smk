@@ -6,13 +6,13 @@ import re
 import shlex
 from pathlib import Path
 
-from gpal.settings import config_error
+from gpal.config.settings import config_error
 
 
 def load_config_catalog():
     """The surface catalog (shipped with gpal) with the config's `catalog` merged over it;
     a bad entry is one line, then exit 1."""
-    from gpal.surfaces import CatalogError, load_catalog
+    from gpal.data.surfaces import CatalogError, load_catalog
 
     try:
         return load_catalog(config.get("catalog"))
@@ -23,7 +23,7 @@ def load_config_catalog():
 def validate_config(config, surface_names):
     """The config against gpal's schema (surface names from the catalog), then the checks
     that need two fields; a failure is one line (no schema dump), then exit 1."""
-    from gpal.settings import SettingsError, check, config_schema
+    from gpal.config.settings import SettingsError, check, config_schema
 
     try:
         check(config, config_schema(surface_names))
@@ -32,16 +32,16 @@ def validate_config(config, surface_names):
 
 
 def surface_budget(surface):
-    """The sample budget of a trial on ``surface`` (gpal.plan.surface_budget)."""
-    from gpal import plan
+    """The sample budget of a trial on ``surface`` (gpal.config.plan.surface_budget)."""
+    from gpal.config import plan
 
     return plan.surface_budget(config, CATALOG, surface)
 
 
 def check_plan(config):
-    """The checks that need several fields (gpal.plan.check_plan), before the DAG is
+    """The checks that need several fields (gpal.config.plan.check_plan), before the DAG is
     built: one line, then exit 1."""
-    from gpal import plan
+    from gpal.config import plan
 
     try:
         plan.check_plan(config, CATALOG)
@@ -52,7 +52,7 @@ def check_plan(config):
 def check_config_files():
     """Each config file this run merges names every key once: YAML would keep the last
     of two silently (else one line, then exit 1)."""
-    from gpal.settings import duplicate_key_problem
+    from gpal.config.settings import duplicate_key_problem
 
     for path in workflow.configfiles:
         problem = duplicate_key_problem(path)
@@ -198,7 +198,7 @@ def dem_recipe_args(wildcards):
 def check_raw_sources():
     """Stop before any job runs, with one line, at the first raw file the jobs need that
     neither the mirror nor its upstream URL can provide (no mirror and no network)."""
-    from gpal.raw import source_problem
+    from gpal.data.raw import source_problem
 
     mirror = Path(raw_mirror()).resolve() if raw_mirror() else None
     needed = sorted(
@@ -254,8 +254,8 @@ def all_traces():
 
 
 def run_study_record():
-    """This run's study (gpal.study_record): its trial settings and planned trials."""
-    from gpal.study_record import study_record
+    """This run's study (gpal.config.study_record): its trial settings and planned trials."""
+    from gpal.config.study_record import study_record
 
     prefix = in_results("traces/")
     return study_record(config, [path.removeprefix(prefix) for path in all_traces()])
@@ -263,7 +263,7 @@ def run_study_record():
 
 def check_results_folder():
     """Refuse, before any job, a run that would overwrite another study's results."""
-    from gpal.study_record import folder_problem
+    from gpal.config.study_record import folder_problem
 
     try:
         problem = folder_problem(Path(RESULTS), run_study_record())
@@ -275,14 +275,14 @@ def check_results_folder():
 
 def record_study():
     """Record this run's study in its results folder (when the run starts)."""
-    from gpal.study_record import write_record
+    from gpal.config.study_record import write_record
 
     write_record(Path(RESULTS), run_study_record())
 
 
 def trial_settings_json(strategy, surface):
-    """The JSON settings of one strategy's trials on one surface (gpal.plan.trial_settings)."""
-    from gpal import plan
+    """The JSON settings of one strategy's trials on one surface (gpal.config.plan.trial_settings)."""
+    from gpal.config import plan
 
     return json.dumps(plan.trial_settings(config, strategy, surface), sort_keys=True)
 
@@ -308,15 +308,15 @@ def stopping_settings():
 
 def expected_settings():
     """JSON: each active strategy -> each surface -> the settings its trials there run with
-    (gpal.plan.expected_settings), for `gpal build-db --expect-settings`."""
-    from gpal import plan
+    (gpal.config.plan.expected_settings), for `gpal build-db --expect-settings`."""
+    from gpal.config import plan
 
     return json.dumps(plan.expected_settings(config, active_strategies()), sort_keys=True)
 
 
 def trial_fit_mode(strategy):
-    """The fit mode of a strategy's trials (gpal.plan.fit_mode)."""
-    from gpal import plan
+    """The fit mode of a strategy's trials (gpal.config.plan.fit_mode)."""
+    from gpal.config import plan
 
     return plan.fit_mode(config, strategy)
 
@@ -324,7 +324,7 @@ def trial_fit_mode(strategy):
 def surface_cells(surface):
     """The number of cells of a catalog surface: what a trial's cost grows with (its
     budget is a fraction of it)."""
-    from gpal.surfaces import nominal_cells
+    from gpal.data.surfaces import nominal_cells
 
     return nominal_cells(CATALOG[surface])
 
@@ -343,8 +343,8 @@ def data_priority(wildcards):
 def trial_runtime(wildcards, attempt):
     """Minutes a trial may take on a cluster (sbatch -t), from its surface's budget and
     its fit mode: a validation trial's `fit` wildcard, else its strategy's
-    (gpal.plan.trial_runtime)."""
-    from gpal import plan
+    (gpal.config.plan.trial_runtime)."""
+    from gpal.config import plan
 
     mode = getattr(wildcards, "fit", None) or plan.fit_mode(config, wildcards.strategy)
     return plan.trial_runtime(surface_budget(wildcards.surface), mode, attempt)

@@ -45,12 +45,12 @@ import torch
 from torch.nn.functional import softplus
 from torch.utils.benchmark import Timer
 
+from gpal.data.surfaces import build_surface, load_catalog
 from gpal.files import write_csv, write_text
 from gpal.gp.fit import NegativeLogLikelihood, adam_fit
 from gpal.gp.model import DTYPE, MIN_NOISE, default_raw_vector
 from gpal.gp.schedule import FitSettings
-from gpal.pages import markdown_table
-from gpal.surfaces import build_surface, load_catalog
+from gpal.studies.pages import markdown_table
 
 #: The training-set sizes of the trials: dense refits, the sparse schedule, the budgets.
 SIZES = (10, 25, 50, 85, 150, 221, 313)

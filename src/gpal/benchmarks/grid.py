@@ -26,8 +26,8 @@ from pathlib import Path
 import duckdb
 import yaml
 
+from gpal.data.raw import MIRROR_ENV
 from gpal.files import write_text
-from gpal.raw import MIRROR_ENV
 
 
 class GridBenchError(RuntimeError):

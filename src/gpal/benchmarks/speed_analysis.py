@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from gpal.benchmarks.fit_traces import first_divergence
+from gpal.validation.traces import first_divergence
 
 #: The speed targets of the project, checked and reported (never asserted).
 TARGET_SPEEDUP = 20.0

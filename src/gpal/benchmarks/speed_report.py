@@ -7,7 +7,7 @@ from __future__ import annotations
 import pandas as pd
 
 from gpal.benchmarks.speed_analysis import TrialRun
-from gpal.pages import markdown_table
+from gpal.studies.pages import markdown_table
 
 
 def grid_lines(grid: dict[str, object] | None) -> list[str]:

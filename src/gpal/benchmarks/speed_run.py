@@ -27,7 +27,7 @@ Writes ``speed.md`` and ``speed.json`` (and ``speed_townsend_steps.png``) into
 
 This module runs the trials and writes the files; :mod:`speed_analysis` turns the
 measurements into the numbers, :mod:`speed_report` into Markdown, and
-:func:`gpal.benchmarks.fit_figures.plot_step_times` draws the figure.
+:func:`gpal.validation.figures.plot_step_times` draws the figure.
 """
 
 from __future__ import annotations
@@ -45,7 +45,6 @@ from pathlib import Path
 
 import pandas as pd
 
-from gpal.benchmarks.fit_figures import plot_step_times
 from gpal.benchmarks.speed_analysis import (
     TrialRun,
     equivalence,
@@ -56,6 +55,7 @@ from gpal.benchmarks.speed_analysis import (
 )
 from gpal.benchmarks.speed_report import markdown
 from gpal.files import write_text
+from gpal.validation.figures import plot_step_times
 
 #: fast-mode settings that refit at every sample: ``dense_until`` beyond any budget
 EVERY_STEP = {"fit": {"dense_until": 10**9}}
@@ -108,7 +108,7 @@ def run_trial_job(job: TrialJob, out: Path) -> tuple[TrialRun, pd.DataFrame]:
     child.returncode = os.waitstatus_to_exitcode(status)
     if child.returncode != 0:
         raise RuntimeError(f"{' '.join(command)} failed: {stderr.decode().strip()[-500:]}")
-    from gpal.storage import read_trace
+    from gpal.traces.storage import read_trace
 
     trace = read_trace(out)
     refit = trace["refit"].fillna(False).astype(bool)
@@ -133,7 +133,7 @@ def environment() -> dict[str, object]:
     """Where and under what load the numbers were taken (the machine may be shared)."""
     import torch
 
-    from gpal.storage import git_commit, library_versions
+    from gpal.traces.storage import git_commit, library_versions
 
     return {
         "python": platform.python_version(),

@@ -3,7 +3,7 @@
 ``gpal bench grid`` times a fresh clone's full pipeline (:mod:`gpal.benchmarks.grid`),
 ``gpal bench speed`` the fit modes on single trials (:mod:`gpal.benchmarks.speed_run`),
 ``gpal bench compare-fit-modes`` judges whether fast may stand in for paper
-(:mod:`gpal.benchmarks.compare_fit_modes`), and ``gpal bench gradient`` times the fast
+(:mod:`gpal.validation.compare`), and ``gpal bench gradient`` times the fast
 fit's closed-form gradient against autograd (:mod:`gpal.benchmarks.gradient`). They
 measure; they never invent a number they did not measure.
 """
@@ -20,7 +20,7 @@ from gpal.cli.common import Parser, Subcommands, check_writable, fail
 def cmd_bench_grid(args: argparse.Namespace) -> None:
     """Time a fresh clone's full pipeline run; write the record (and the README block)."""
     from gpal.benchmarks.grid import GridBenchError, readme_lines, run, write_record
-    from gpal.readme_blocks import replace_block
+    from gpal.studies.readme_blocks import replace_block
 
     out = Path(args.out)
     check_writable(out)
@@ -56,9 +56,9 @@ def cmd_bench_speed(args: argparse.Namespace) -> None:
 
 def cmd_bench_compare_fit_modes(args: argparse.Namespace) -> None:
     """Judge paired paper/fast traces by the four-part rule of docs/fit_modes.md."""
-    from gpal.benchmarks.compare_fit_modes import run
-    from gpal.benchmarks.fit_traces import facts_from_files, find_traces, index_traces
-    from gpal.raw import mirror_dir
+    from gpal.data.raw import mirror_dir
+    from gpal.validation.compare import run
+    from gpal.validation.traces import facts_from_files, find_traces, index_traces
 
     if args.traces_dir is not None and not args.traces_dir.is_dir():
         fail(f"--traces-dir {args.traces_dir} is not a folder: pass the folder of fit=MODE/ traces")
@@ -126,7 +126,7 @@ def _add_speed(bench: Subcommands) -> None:
 
 
 def _add_compare_fit_modes(bench: Subcommands) -> None:
-    from gpal.metrics import MIN_SETTLED
+    from gpal.database.metrics import MIN_SETTLED
 
     compare = bench.add_parser(
         "compare-fit-modes",

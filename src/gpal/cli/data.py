@@ -10,7 +10,7 @@ from gpal.cli.common import Subcommands, check_writable, fail
 
 
 def cmd_obtain_raw(args: argparse.Namespace) -> None:
-    from gpal.raw import mirror_dir, obtain
+    from gpal.data.raw import mirror_dir, obtain
 
     check_writable(Path(args.out))
     origin = obtain(args.name, args.sha256, Path(args.out), mirror_dir(args.mirror), args.url)
@@ -18,7 +18,7 @@ def cmd_obtain_raw(args: argparse.Namespace) -> None:
 
 
 def cmd_derive_dem(args: argparse.Namespace) -> None:
-    from gpal.dem import DemRecipe, Window, derive_dem
+    from gpal.data.dem import DemRecipe, Window, derive_dem
 
     check_writable(Path(args.out))
     recipe = DemRecipe(
@@ -37,9 +37,9 @@ def cmd_derive_dem(args: argparse.Namespace) -> None:
 
 
 def cmd_check_traces(args: argparse.Namespace) -> None:
-    """Fail, naming file and column, on a trace that :func:`gpal.trace_checks.trace_problem`
+    """Fail, naming file and column, on a trace that :func:`gpal.traces.checks.trace_problem`
     rejects (every bad file on its own line); write the ``--out`` flag when all pass."""
-    from gpal.trace_checks import trace_problem
+    from gpal.traces.checks import trace_problem
 
     if args.out:
         check_writable(Path(args.out))

@@ -11,9 +11,9 @@ from gpal.cli.common import DEFAULT_DATABASE, Subcommands, check_writable, fail
 
 
 def cmd_build_db(args: argparse.Namespace) -> None:
-    from gpal.database import build_database
-    from gpal.database_export import export_summary
-    from gpal.metrics import MIN_SETTLED
+    from gpal.database.build import build_database
+    from gpal.database.export import export_summary
+    from gpal.database.metrics import MIN_SETTLED
 
     check_writable(Path(args.out))
     if args.tables:
@@ -42,7 +42,7 @@ def cmd_build_db(args: argparse.Namespace) -> None:
 
 
 def cmd_combine_db(args: argparse.Namespace) -> None:
-    from gpal.database_combine import combine_databases
+    from gpal.database.combine import combine_databases
 
     check_writable(Path(args.out))
     counts = combine_databases([Path(d) for d in args.database], Path(args.out))
@@ -60,7 +60,7 @@ def cmd_query(args: argparse.Namespace) -> None:
     Unix tools do (SIGPIPE's default action), not with an error."""
     import signal
 
-    from gpal.query import run_query, write_result
+    from gpal.database.query import run_query, write_result
 
     signal.signal(signal.SIGPIPE, signal.SIG_DFL)
     if (args.sql is None) == (args.file is None):
@@ -99,7 +99,9 @@ def add_build_db(sub: Subcommands) -> None:
     db.add_argument("--out", required=True, help="database file, e.g. results/gpal.duckdb")
     db.add_argument("--tables", help="also export summary CSV/Markdown into this folder")
     db.add_argument(
-        "--min-settled", type=int, help="models inside the band (default: gpal.metrics.MIN_SETTLED)"
+        "--min-settled",
+        type=int,
+        help="models inside the band (default: gpal.database.metrics.MIN_SETTLED)",
     )
     db.add_argument(
         "--expect-settings",

@@ -28,11 +28,11 @@ def _policy_outputs(pairs: list[str], suffixes: list[str]) -> dict[str, Path]:
 
 
 def cmd_reference_trial(args: argparse.Namespace) -> None:
-    from gpal.raw import sha256_of
+    from gpal.data.raw import sha256_of
     from gpal.reference.harness import apply_patch, run_script, save_run
     from gpal.reference.scripts import LUNAR_INPUTS, PATCHES, script
-    from gpal.seeding import stream
-    from gpal.storage import read_surface
+    from gpal.traces.storage import read_surface
+    from gpal.trial.seeding import stream
 
     spec = script(args.script)
     check_writable(Path(args.record))
@@ -121,7 +121,7 @@ def cmd_reference_read(args: argparse.Namespace) -> None:
     from gpal.reference.harness import load_run
     from gpal.reference.reader import reference_traces
     from gpal.reference.scripts import script
-    from gpal.storage import read_surface, write_trace
+    from gpal.traces.storage import read_surface, write_trace
 
     run, about = load_run(Path(args.record))
     spec = script(str(about["script"]))

@@ -12,8 +12,8 @@ from gpal.cli.common import DEFAULT_DATABASE, Subcommands, check_writable, fail
 
 
 def cmd_plot(args: argparse.Namespace) -> None:
-    from gpal import plotting
-    from gpal.database_read import connect_read_only
+    from gpal.database.read import connect_read_only
+    from gpal.figures import plots as plotting
 
     for out in args.out:
         check_writable(Path(out))
@@ -25,8 +25,8 @@ def cmd_plot(args: argparse.Namespace) -> None:
         elif args.kind == "boxplots":
             plotting.plot_boxplots(con, args.surface, Path(args.out[0]))
         elif args.kind == "followup-curves":
-            from gpal.followup_claims import label
-            from gpal.followup_figures import plot_mean_nrmse_curves
+            from gpal.studies.followup.claims import label
+            from gpal.studies.followup.figures import plot_mean_nrmse_curves
 
             plot_mean_nrmse_curves(con, args.surface, Path(args.out[0]), label)
         else:
@@ -39,8 +39,8 @@ def cmd_plot(args: argparse.Namespace) -> None:
 
 def cmd_animate(args: argparse.Namespace) -> None:
     """Render trials as GIFs (and, with --html, a page showing each)."""
-    from gpal.animate import animate_trial, frame_steps, stderr_line, write_page
-    from gpal.database_read import connect_read_only
+    from gpal.database.read import connect_read_only
+    from gpal.figures.animate import animate_trial, frame_steps, stderr_line, write_page
 
     if len(args.strategy) != len(args.out):
         fail("animate needs one --out per --strategy")
@@ -81,8 +81,8 @@ def cmd_animate(args: argparse.Namespace) -> None:
 
 
 def cmd_report(args: argparse.Namespace) -> None:
-    from gpal.readme_blocks import update_readme
-    from gpal.report import write_report
+    from gpal.studies.paper.report import write_report
+    from gpal.studies.readme_blocks import update_readme
 
     out = Path(args.out)  # every output goes where an option says, or beside --out
     args.csv = args.csv or str(out.with_suffix(".csv"))
@@ -120,7 +120,7 @@ def cmd_report(args: argparse.Namespace) -> None:
 
 def cmd_followup(args: argparse.Namespace) -> None:
     """The follow-up study's section: findings, tables and figures, from the database."""
-    from gpal.followup import write_followup
+    from gpal.studies.followup.report import write_followup
 
     outputs = [args.out, args.csv, args.headline, *filter(None, [args.html])]
     for out in outputs:
@@ -140,8 +140,8 @@ def cmd_followup(args: argparse.Namespace) -> None:
 
 def cmd_stopping(args: argparse.Namespace) -> None:
     """Evaluate every stopping rule on the database's traces and write the report."""
-    from gpal.settings import SettingsError, check_stopping_section
-    from gpal.stop_report import write_stopping_report
+    from gpal.config.settings import SettingsError, check_stopping_section
+    from gpal.stopping.report import write_stopping_report
 
     outputs = (args.out, args.csv, args.trials_csv, args.figure)
     for out in outputs:

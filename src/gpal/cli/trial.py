@@ -15,8 +15,8 @@ from gpal.cli.common import Subcommands, check_writable, fail
 
 def _settings_from_json(text: str | None) -> dict[str, object]:
     """Trial settings given as JSON, with its keys (and those of its ``fit``) checked
-    against :func:`gpal.settings.settings_json_schema`; the values are checked later."""
-    from gpal.settings import settings_json_schema
+    against :func:`gpal.config.settings.settings_json_schema`; the values are checked later."""
+    from gpal.config.settings import settings_json_schema
 
     if not text:
         return {}
@@ -40,7 +40,7 @@ def _settings_from_json(text: str | None) -> dict[str, object]:
 
 def _catalog_from_json(text: str | None):  # -> dict[str, SurfaceSpec]
     """The surface catalog, with the ``--catalog-json`` entries merged over it."""
-    from gpal.surfaces import load_catalog
+    from gpal.data.surfaces import load_catalog
 
     if not text:
         return load_catalog()
@@ -52,9 +52,9 @@ def _catalog_from_json(text: str | None):  # -> dict[str, SurfaceSpec]
 
 
 def _load_surface(args: argparse.Namespace):  # -> Surface
-    from gpal.raw import mirror_dir
-    from gpal.storage import read_surface
-    from gpal.surfaces import build_surface, find_raw_files
+    from gpal.data.raw import mirror_dir
+    from gpal.data.surfaces import build_surface, find_raw_files
+    from gpal.traces.storage import read_surface
 
     noise_variance = getattr(args, "noise_variance", None)
     if args.surface_file:
@@ -118,12 +118,12 @@ class _ProgressLine:
 def cmd_trial(args: argparse.Namespace) -> None:
     import torch
 
+    from gpal.config.settings import check_stopping_settings, check_trial_settings
     from gpal.gp.schedule import DEFAULT_MODE, FitSettings
-    from gpal.settings import check_stopping_settings, check_trial_settings
-    from gpal.simulate import TrialConfig, run_trial
+    from gpal.trial.simulate import TrialConfig, run_trial
 
     torch.set_num_threads(1)  # one core per job; Snakemake runs jobs side by side
-    from gpal.storage import write_trace
+    from gpal.traces.storage import write_trace
 
     check_writable(Path(args.out))
     settings = _settings_from_json(args.settings_json)
@@ -159,7 +159,7 @@ def cmd_trial(args: argparse.Namespace) -> None:
     label = f"{args.surface}/{args.strategy}/h={args.horizon}/seed={args.seed}"
     shadow = None
     if args.shadow_every is not None:
-        from gpal.benchmarks.shadow import ShadowFits
+        from gpal.validation.shadow import ShadowFits
 
         def said(row: dict[str, object]) -> None:
             print(
@@ -180,7 +180,7 @@ def cmd_trial(args: argparse.Namespace) -> None:
     )
     timing = {"cpu_seconds": time.process_time() - cpu, "wall_seconds": time.perf_counter() - wall}
     if shadow is not None:
-        from gpal.storage import write_table
+        from gpal.traces.storage import write_table
 
         keys = {"surface": args.surface, "horizon": config.horizon, "seed": args.seed}
         write_table(shadow.frame().assign(**keys), Path(args.shadow_out), config.as_dict())
@@ -195,7 +195,7 @@ def cmd_trial(args: argparse.Namespace) -> None:
 
 
 def cmd_grid_surface(args: argparse.Namespace) -> None:
-    from gpal.storage import write_surface
+    from gpal.traces.storage import write_surface
 
     check_writable(Path(args.out))
     surface = _load_surface(args)
@@ -204,7 +204,7 @@ def cmd_grid_surface(args: argparse.Namespace) -> None:
 
 
 def _add_surface_args(parser: argparse.ArgumentParser) -> None:
-    from gpal.surfaces import NOISE_MODELS
+    from gpal.data.surfaces import NOISE_MODELS
 
     parser.add_argument(
         "--surface", required=True, help="surface name from the catalog, e.g. parabola, lunar_6km"

@@ -2,7 +2,7 @@
 and gpal does not, re-checked on gpal's trials with each documented departure
 (docs/algorithm.md) switched to the scripts' side.
 
-Each choice is attached to its claim in :mod:`gpal.paper_claims`. It says which
+Each choice is attached to its claim in :mod:`gpal.studies.paper.claims`. It says which
 departures it switches and how, from gpal's own trials and the trials of
 ``workflow/config_scripts_choices.yaml``: gpal run with the scripts' choices on the
 noiseless parabola (their thinned spiral, D23; a fresh fit at every sample). When the
@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import pandas as pd
 
-from gpal.checks import Choice, Config, Results
+from gpal.studies.verdicts import Choice, Config, Results
 
 LOCAL = ("gpal", "3")
 

@@ -7,9 +7,9 @@ from collections.abc import Callable, Iterable, Sequence
 
 import pandas as pd
 
-from gpal.checks import Config, Results
-from gpal.horizons import horizon_key
-from gpal.pages import Part
+from gpal.strategies.horizons import horizon_key
+from gpal.studies.pages import Part
+from gpal.studies.verdicts import Config, Results
 
 
 def ranked(configs: Iterable[Config], order: Sequence[Config]) -> list[Config]:

@@ -18,10 +18,10 @@ import math
 import numpy as np
 import pandas as pd
 
+from gpal.data.surfaces import Surface
 from gpal.reference.harness import ModelRecord, PolicyRun, ScriptRun
 from gpal.reference.scripts import Policy, Script
-from gpal.surfaces import Surface
-from gpal.trace_schema import AUTHORS, NOT_COMPUTED_BY_AUTHORS
+from gpal.traces.schema import AUTHORS, NOT_COMPUTED_BY_AUTHORS
 
 
 class ReferenceReadError(ValueError):

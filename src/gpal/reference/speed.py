@@ -12,8 +12,8 @@ from collections.abc import Callable, Sequence
 import duckdb
 import pandas as pd
 
-from gpal.checks import Config
 from gpal.reference.compare import ranked
+from gpal.studies.verdicts import Config
 
 PER_TRIAL_SQL = """
 SELECT t.surface, t.strategy, t.horizon, t.seed,

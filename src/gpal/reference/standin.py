@@ -6,7 +6,7 @@ the 250 m LAMP raster with the same corner, and use only its pixels at every 50t
 and column, ``A[::50, ::50]``: the elevation at each LAMP cell, which decides which
 cells are valid and where the crop is centred (the 280 m ice grid's ``A[::56, ::56]``
 feeds nothing a trial uses). The stand-in holds, at those pixels, gpal's own DEM on the
-LAMP grid (the public LOLA DEM, bilinear, :func:`gpal.lunar.dem_on_lamp_grid`) rounded
+LAMP grid (the public LOLA DEM, bilinear, :func:`gpal.data.lunar.dem_on_lamp_grid`) rounded
 to the half metre, and no data elsewhere; so a script's lunar crop is gpal's crop, which
 :func:`gpal.reference.reader.cell_map` checks cell by cell (docs/reference.md).
 """
@@ -37,7 +37,7 @@ def standin_values(elevation_m: np.ndarray) -> np.ndarray:
 
 def write_standin_dem(lamp: Path, dem: Path, crs: str, out: Path) -> tuple[int, int]:
     """Write the stand-in DEM for the LAMP raster ``lamp`` from gpal's DEM ``dem``."""
-    from gpal.lunar import dem_on_lamp_grid
+    from gpal.data.lunar import dem_on_lamp_grid
 
     elevation, transform, _ = dem_on_lamp_grid(lamp, dem, crs)
     values = standin_values(elevation)

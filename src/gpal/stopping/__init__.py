@@ -26,7 +26,9 @@ from gpal.stopping.base import (
     rule_info,
 )
 
-_INFRASTRUCTURE = {"base"}
+#: Modules that are not rules: the rule machinery, and the evaluation of every rule on a
+#: run with its report and figures.
+_INFRASTRUCTURE = {"base", "evaluation", "figures", "report"}
 
 
 import_modules(__name__, __path__, skip=_INFRASTRUCTURE)  # each registers itself

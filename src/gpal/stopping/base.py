@@ -24,7 +24,7 @@ TRUTH_COLUMNS = ("y_true", "rmse_true", "rmse_obs", "rmse_local", "rmse_unvisite
 
 #: Trace columns a stopping rule may read: where the rover went and what it measured,
 #: and what its model says (variances, leave-one-out error, hyperparameters, the
-#: truth-free signals of :mod:`gpal.signals`, the predicted minimum's cell).
+#: truth-free signals of :mod:`gpal.trial.signals`, the predicted minimum's cell).
 SIGNAL_COLUMNS = (
     "step", "cell", "x1", "x2", "y_obs", "distance", "distance_cum", "distance_3d_cum",
     "var_mean", "var_max", "var_mean_local", "var_max_local", "loo_rmse",

@@ -8,7 +8,7 @@ from typing import ClassVar
 import numpy as np
 import pandas as pd
 
-from gpal.metrics import BAND_FRACTION, MIN_SETTLED
+from gpal.database.metrics import BAND_FRACTION, MIN_SETTLED
 from gpal.stopping.base import TruthFreeTrace, positive, register_rule
 
 
@@ -20,7 +20,7 @@ class LooSettle:
     At model k (LOO RMSE e_0 .. e_k): stop once e_0 > e_k and the last ``window`` models
     all lie within ``band_fraction`` (e_0 - e_k) of e_k, i.e. once the curve up to k,
     taken as complete, would count as converged with ``min_settled = window``
-    (``gpal.metrics.settle``; a test checks that the two agree).
+    (``gpal.database.metrics.settle``; a test checks that the two agree).
     """
 
     band_fraction: float = BAND_FRACTION

@@ -31,7 +31,7 @@ from gpal.strategies.science import (
 )
 
 #: Modules of this package that hold building blocks, not strategies.
-_INFRASTRUCTURE = {"base", "blind", "plugins", "science"}
+_INFRASTRUCTURE = {"base", "blind", "horizons", "plugins", "science"}
 
 
 import_modules(__name__, __path__, skip=_INFRASTRUCTURE)  # each registers itself

@@ -14,7 +14,7 @@ from typing import ClassVar, Protocol
 
 import numpy as np
 
-from gpal.grid import Grid
+from gpal.data.grid import Grid
 
 Horizon = int | None  # cells (Chebyshev half-width); None = global
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import ClassVar
 
-from gpal.grid import Grid
+from gpal.data.grid import Grid
 from gpal.strategies.base import Horizon, StepView
 
 

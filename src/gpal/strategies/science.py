@@ -16,7 +16,7 @@ from typing import ClassVar
 
 import numpy as np
 
-from gpal.grid import Grid
+from gpal.data.grid import Grid
 from gpal.strategies.base import Horizon, StepView, StrategyError
 
 

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from gpal.grid import Grid
+from gpal.data.grid import Grid
 from gpal.strategies.base import register
 from gpal.strategies.blind import WaypointPath, spiral_waypoints
 

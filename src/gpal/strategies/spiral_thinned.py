@@ -5,7 +5,7 @@ scripts' choice."""
 
 from __future__ import annotations
 
-from gpal.grid import Grid
+from gpal.data.grid import Grid
 from gpal.strategies.base import register
 from gpal.strategies.blind import WaypointPath, thinned_spiral_waypoints
 

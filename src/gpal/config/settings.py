@@ -1,0 +1,224 @@
+"""The configuration schema shipped with gpal, and the checks every trial setting passes.
+
+The workflow config (``workflow/config.yaml`` and overrides) and ``gpal trial
+--settings-json`` are validated against the same schema, ``config.schema.yaml`` in this
+package, so a setting the pipeline refuses is refused by the command line too. JSON
+Schema and ``json.loads`` both let NaN and Infinity through, so every number is also
+checked to be finite. A failure is one line naming the key and the fix.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+from collections.abc import Iterable, Mapping
+from functools import cache
+from pathlib import Path
+
+import jsonschema
+import yaml
+
+CONFIG_SCHEMA_FILE = Path(__file__).with_name("config.schema.yaml")
+
+
+class SettingsError(ValueError):
+    """A setting the schema forbids; the message names the key and the fix."""
+
+
+@cache
+def _parsed_schema() -> dict:
+    """The schema file, parsed once per process (a trial validates its settings more than
+    once)."""
+    return yaml.safe_load(CONFIG_SCHEMA_FILE.read_text())
+
+
+def config_schema(surface_names: Iterable[str] = ()) -> dict:
+    """The config schema, with the allowed surface names (from the surface catalog): a
+    fresh copy, which the caller may change."""
+    schema = copy.deepcopy(_parsed_schema())
+    names = sorted(surface_names)
+    if names:
+        schema["$defs"]["surface"]["enum"] = names
+    return schema
+
+
+def config_error(message: object) -> SystemExit:
+    """The exception the workflow raises for a config it cannot run: ``config: MESSAGE``,
+    the message's first line only. Snakemake prints a SystemExit's text as it is (no
+    traceback), releases its lock and exits with status 1."""
+    lines = str(message).splitlines()
+    return SystemExit(f"config: {lines[0] if lines else 'invalid'}")
+
+
+class _UniqueKeyLoader(yaml.SafeLoader):
+    """A YAML loader that refuses a mapping with the same key twice (PyYAML keeps the
+    last one silently, so a strategy or ``surfaces:`` written twice would vanish)."""
+
+    def construct_mapping(self, node: yaml.MappingNode, deep: bool = False) -> dict:
+        seen: set[object] = set()
+        for key_node, _ in node.value:
+            key = self.construct_object(key_node, deep=deep)
+            if key in seen:
+                raise SettingsError(
+                    f"line {key_node.start_mark.line + 1}: key {key!r} appears twice in one "
+                    "mapping (YAML keeps only the last): keep one"
+                )
+            seen.add(key)
+        return super().construct_mapping(node, deep=deep)
+
+
+def duplicate_key_problem(path: Path) -> str | None:
+    """``FILE line N: key 'k' appears twice ...`` for a config file with a repeated key,
+    else None (a file that is not valid YAML is left to Snakemake's own message)."""
+    try:
+        yaml.load(Path(path).read_text(), Loader=_UniqueKeyLoader)
+    except SettingsError as err:
+        return f"{path} {err}"
+    except (OSError, yaml.YAMLError):
+        return None
+    return None
+
+
+def error_line(error: jsonschema.ValidationError, prefix: str = "config") -> str:
+    """One line naming the offending key (or value) and the fix, for a jsonschema error."""
+    where = ".".join(str(part) for part in error.absolute_path)
+    if error.validator == "additionalProperties" and error.validator_value is False:
+        allowed = sorted(error.schema.get("properties", {}))
+        unknown = ", ".join(repr(key) for key in sorted(set(error.instance) - set(allowed)))
+        under = f"under {where}" if where else "at the top level"
+        return f"{prefix}: unknown key {unknown} {under}: allowed are {', '.join(allowed)}"
+    wanted = error.validator_value if error.validator == "type" else None
+    types = set(wanted) if isinstance(wanted, list) else {wanted}
+    if isinstance(error.instance, str) and "number" in types and _exponent(error.instance):
+        return (
+            f"{prefix}: {where}: {error.instance!r} is text, not a number: YAML reads an "
+            f"exponent without a decimal point as text, write {_decimal(error.instance)}"
+        )
+    if isinstance(error.instance, str) and wanted in ("integer", "number", "boolean"):
+        return (
+            f"{prefix}: {where}: {error.instance!r} is text, not {wanted}: values nested in "
+            "--config (e.g. trial={n0: 12}) arrive as text; set them in a YAML file "
+            "and pass it with --configfile"
+        )
+    message = " ".join(error.message.split())
+    schema = f"gpal/config/{CONFIG_SCHEMA_FILE.name}"
+    return f"{prefix}: {where or 'top level'}: {message}: fix it (see {schema})"
+
+
+def _exponent(text: str) -> bool:
+    """Whether ``text`` is a number in exponent notation that YAML 1.1 (PyYAML) reads as a
+    string because its mantissa has no decimal point, e.g. '1e-9'."""
+    mantissa, e, _ = text.strip().lower().partition("e")
+    return bool(e) and "." not in mantissa and _is_float(text)
+
+
+def _is_float(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
+def _decimal(text: str) -> str:
+    """'1e-9' as YAML reads it as a number: '1.0e-9'."""
+    mantissa, _, exponent = text.strip().lower().partition("e")
+    return f"{mantissa}.0e{exponent}"
+
+
+def non_finite(value: object, where: str = "") -> str | None:
+    """The dotted path of the first NaN or infinite number in ``value``, else None."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return where or "top level"
+    if isinstance(value, Mapping):
+        items: Iterable[tuple[object, object]] = value.items()
+    elif isinstance(value, list | tuple):
+        items = enumerate(value)
+    else:
+        return None
+    for key, item in items:
+        found = non_finite(item, f"{where}.{key}" if where else str(key))
+        if found:
+            return found
+    return None
+
+
+def check(instance: object, schema: Mapping, prefix: str = "config") -> None:
+    """Raise :class:`SettingsError` (one line) unless ``instance`` is finite and valid.
+
+    An unknown key is reported before what it causes (e.g. 'seedz' makes 'seeds' missing).
+    """
+    where = non_finite(instance)
+    if where:
+        raise SettingsError(f"{prefix}: {where} is not a finite number: give a finite value")
+    errors = sorted(
+        jsonschema.Draft202012Validator(schema).iter_errors(instance),
+        key=lambda e: (e.validator != "additionalProperties", list(map(str, e.path))),
+    )
+    if errors:
+        more = f" (and {len(errors) - 1} more)" if len(errors) > 1 else ""
+        raise SettingsError(error_line(errors[0], prefix) + more)
+
+
+def settings_json_schema() -> dict:
+    """The schema of one trial's settings (``gpal trial --settings-json``): any subset of
+    the config's ``trial`` section, the one trial's ``budget_samples`` (the workflow sets
+    it from ``surface_budgets``), and the stopping rule ``stop`` with the rules'
+    parameters ``stopping`` (the config's ``stopping.stop`` and ``stopping.rules``)."""
+    schema = config_schema()
+    stopping = schema["properties"]["stopping"]["properties"]
+    properties = {
+        **schema["properties"]["trial"]["properties"],
+        "budget_samples": {"$ref": "#/$defs/budget_samples"},
+        "stop": stopping["stop"],
+        "stopping": stopping["rules"],
+    }
+    return {
+        "type": "object",
+        "additionalProperties": False,
+        "properties": properties,
+        "$defs": schema["$defs"],
+    }
+
+
+def check_trial_settings(settings: Mapping[str, object], prefix: str = "--settings-json") -> None:
+    """A trial's settings against :func:`settings_json_schema`."""
+    check(settings, settings_json_schema(), prefix)
+
+
+def check_stopping_settings(
+    settings: Mapping[str, object], prefix: str = "--settings-json"
+) -> None:
+    """A trial's ``stop`` (a rule name or null) and ``stopping`` (the rules' parameters)
+    alone, against their part of :func:`settings_json_schema`."""
+    schema = settings_json_schema()
+    wanted = {
+        "type": "object",
+        "properties": {key: schema["properties"][key] for key in ("stop", "stopping")},
+        "$defs": schema["$defs"],
+    }
+    check({k: v for k, v in settings.items() if k in ("stop", "stopping")}, wanted, prefix)
+
+
+def sample_budget(budget_fraction: float, budget_samples: int | None, cells: int) -> int:
+    """A trial's budget n_max: ``budget_samples`` if set, else ceil(budget_fraction x cells)
+    (docs/algorithm.md "One trial"), the same for every strategy."""
+    if budget_samples is not None:
+        return int(budget_samples)
+    # round first: 0.07 * 100 is 7.000000000000001 in floating point and would give 8
+    return math.ceil(round(budget_fraction * cells, 9))
+
+
+def walk_problem(n0: int, budget: int) -> str | None:
+    """Why a science-driven trial cannot run its initial walk of ``n0`` samples within
+    ``budget`` (None: it can). A walk as long as the budget leaves the strategy no
+    decision, so the trial would measure the walk alone."""
+    if n0 >= budget:
+        return f"n0 = {n0} is not below the budget of {budget} samples"
+    return None
+
+
+def check_stopping_section(section: object, prefix: str = "--settings-json") -> None:
+    """The config's ``stopping`` section (stop, rules, evaluation) against its schema."""
+    schema = config_schema()
+    check(section, {**schema["properties"]["stopping"], "$defs": schema["$defs"]}, prefix)
