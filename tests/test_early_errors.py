@@ -119,6 +119,10 @@ CONFIG_CASES = {
         "surfaces: [parabola]\nsurfaces: [lunar_3km]\n",
         ["bad.yaml line 2", "key 'surfaces' appears twice"],
     ),
+    "a figure format gpal does not write": (
+        "figures: {format: gif}\n",
+        ["figures.format: 'gif' is not one of ['png', 'pdf', 'svg']"],
+    ),
 }
 
 

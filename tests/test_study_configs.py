@@ -78,6 +78,38 @@ def test_every_rule_writes_into_the_configs_results_folder(
     assert len(paths) > 50 and outside(paths, results) == []
 
 
+def test_every_figure_a_run_plans_is_in_the_configs_figure_format(tmp_path: Path) -> None:
+    """figures.format names the suffix of every figure of every target (the animations stay
+    GIF), and each command that names its own figure files is given it."""
+    workdir = copy_workflow(tmp_path / "run")
+    (workdir / "svg.yaml").write_text("figures: {format: svg}\n")
+    targets = ["all", "fast_vs_paper", "speed", "stopping", "followup", "animations"]
+    configs = ("--configfile", TINY, "svg.yaml")
+    out = snakemake(workdir, "-n", "-p", *targets, *configs, configfile=None)
+    figures = {
+        path
+        for path in map(Path, planned_paths(out.stdout))
+        if path.suffix in (".png", ".pdf", ".svg", ".gif") and path.parts[0] == "results"
+    }
+    animations = {path for path in figures if path.parent.name == "animations"}
+    assert animations and {path.suffix for path in animations} == {".gif"}
+    assert {path.suffix for path in figures - animations} == {".svg"}, sorted(figures)
+    assert {
+        "surfaces.svg", "parabola_noisy_boxplots.svg", "lunar_3km_gpal_example.svg",
+        "parabola_noisy_learning_curves.svg", "lunar_3km_followup_curves.svg",
+        "stopping_lag_excess.svg", "fast_vs_paper_cells.svg", "fast_vs_paper_shadow.svg",
+        "speed_townsend_steps.svg",
+    } <= {path.name for path in figures}  # fmt: skip
+    named_by_command = (
+        "gpal report --database results/tiny/gpal.duckdb",  # rule write_reproduction
+        "gpal bench compare-fit-modes",
+        "gpal bench speed",
+    )
+    for command in named_by_command:
+        lines = [line for line in out.stdout.splitlines() if command in line]
+        assert lines and all("--figure-format svg" in line for line in lines), command
+
+
 @pytest.mark.parametrize("folder", ["/tmp/abs", "../up", "a/../b", "results/", "./results"])
 def test_a_results_folder_outside_the_repository_is_refused(tmp_path: Path, folder: str) -> None:
     workdir = copy_workflow(tmp_path / "run")

@@ -76,6 +76,12 @@ results_dir: results
 # (the follow-up study's findings, workflow/config_followup.yaml).
 report_sections: [reproduction]
 
+# The file format of every figure the workflow writes: png (200 dpi), pdf or svg (vector
+# graphics); animations stay GIF. The HTML report pages show a PNG or SVG figure inline
+# and embed a PDF with a download link (README "Configuration").
+figures:
+  format: png
+
 # Outputs outside `all` that `snakemake --report ... report_contents` builds and shows:
 # benchmarks (fast_vs_paper, speed) and/or animations.
 report_extras: []

@@ -3,7 +3,7 @@ description: gpal workflow configuration
 type: object
 additionalProperties: false
 required:
-  [results_dir, report_sections, raw_files, derived_dems, surfaces, noise_model, trial, strategies, metrics, stopping]
+  [results_dir, report_sections, figures, raw_files, derived_dems, surfaces, noise_model, trial, strategies, metrics, stopping]
 properties:
   plugin_step_seconds:
     type: number
@@ -20,6 +20,17 @@ properties:
     uniqueItems: true
     items: {enum: [reproduction, followup]}
     description: the report sections rule all builds
+  figures:
+    type: object
+    additionalProperties: false
+    required: [format]
+    properties:
+      format:
+        type: string
+        description: >-
+          the file format (and suffix) of every figure the workflow writes; animations
+          stay GIF. The allowed values are the keys of gpal.figure_formats.FIGURE_FORMATS,
+          which gpal.settings.config_schema sets as this key's enum
   grid_seconds:
     type: string
     description: "the `gpal bench grid` record the speed target prints in its section (b); empty: not measured"

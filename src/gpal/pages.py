@@ -1,6 +1,10 @@
 """Report pages: a document written once as a list of parts, rendered as Markdown and as
 a self-contained HTML page (figures embedded, so the page reads the same inside
-``snakemake --report``)."""
+``snakemake --report``).
+
+A figure in a format a browser's ``<img>`` shows (PNG, SVG) is drawn in the page; a PDF,
+which it does not, is embedded as an object the browser's PDF viewer shows, with a link
+that saves it, and Markdown links to it (:mod:`gpal.figure_formats`)."""
 
 from __future__ import annotations
 
@@ -13,6 +17,8 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+
+from gpal.figure_formats import FIGURE_FORMATS, figure_format, is_image
 
 
 @dataclass(frozen=True)
@@ -36,8 +42,13 @@ def markdown(parts: Sequence[Part]) -> str:
         elif part.kind == "table":
             lines += [markdown_table(part.value), ""]  # type: ignore[arg-type]
         else:
-            lines += [f"![{Path(str(part.value)).stem}]({part.value})", ""]
+            lines += [figure_line(Path(str(part.value)).stem, str(part.value)), ""]
     return "\n".join(lines)
+
+
+def figure_line(alt: str, path: str) -> str:
+    """A figure in Markdown: an image where a viewer can draw its format, else a link."""
+    return f"![{alt}]({path})" if is_image(path) else f"[{alt} ({Path(path).suffix[1:]})]({path})"
 
 
 def markdown_table(
@@ -102,6 +113,24 @@ def _html_table(frame: pd.DataFrame) -> str:
     return f"<table><thead><tr>{head}</tr></thead><tbody>{''.join(rows)}</tbody></table>"
 
 
+def _html_figure(figure: Path, name: str) -> str:
+    """The figure file ``figure`` (``name`` in the document) as a data URI: an image, or
+    for a PDF an object with a link that saves it; a note where the file is missing."""
+    if not figure.exists():
+        return f"<p>(figure {html.escape(name)} not drawn in this run)</p>"
+    kind = figure_format(figure)
+    mime = FIGURE_FORMATS[kind] if kind else "application/octet-stream"
+    uri = f"data:{mime};base64,{base64.b64encode(figure.read_bytes()).decode()}"
+    alt = html.escape(figure.stem)
+    if is_image(figure):
+        return f'<p><img alt="{alt}" src="{uri}"></p>'
+    link = f'<a download="{html.escape(figure.name)}" href="{uri}">{html.escape(figure.name)}</a>'
+    return (
+        f'<p><object title="{alt}" data="{uri}" type="{mime}" width="100%" height="600">'
+        f"{link}</object><br>{link}</p>"
+    )
+
+
 def render_html(parts: Sequence[Part], title: str, base: Path) -> str:
     """A self-contained HTML page of ``parts``: figures (paths relative to ``base``) are
     embedded as data URIs, so the page reads the same inside ``snakemake --report``."""
@@ -118,12 +147,7 @@ def render_html(parts: Sequence[Part], title: str, base: Path) -> str:
         elif part.kind == "table":
             body.append(_html_table(part.value))  # type: ignore[arg-type]
         else:
-            figure = base / str(part.value)
-            if figure.exists():
-                data = base64.b64encode(figure.read_bytes()).decode()
-                body.append(f'<p><img alt="{figure.stem}" src="data:image/png;base64,{data}"></p>')
-            else:
-                body.append(f"<p>(figure {part.value} not drawn in this run)</p>")
+            body.append(_html_figure(base / str(part.value), str(part.value)))
     return (
         f'<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8"><title>{title}</title>'
         f"<style>{HTML_STYLE}</style></head><body>\n" + "\n".join(body) + "\n</body></html>\n"

@@ -18,6 +18,7 @@ import pandas as pd
 from gpal.causes import CAUSES, REFERENCE_CAUSES
 from gpal.checks import NOT, NOT_RUN, PARTLY, REPRODUCED, Config, reference_line
 from gpal.database_read import connect_read_only
+from gpal.figure_formats import DEFAULT_FORMAT
 from gpal.files import write_csv, write_text
 from gpal.pages import Part, markdown, render_html
 from gpal.paper_claims import DISTANCE, GPAL, RMSE, SAMPLES, SURFACE_TITLES
@@ -140,6 +141,7 @@ def write_report(
     reference: Path | None = None,
     figures: bool = True,
     choices: Path | None = None,
+    figure_format: str = DEFAULT_FORMAT,
 ) -> None:
     """Write the Markdown report, its CSV twin and the four-line headline; with
     ``out_html`` the same report as a self-contained HTML page (for ``snakemake
@@ -149,7 +151,8 @@ def write_report(
     reference causes, and each surface both ran a side-by-side table and the CPU time
     per sample of both; with ``choices`` (the database of gpal's run with the scripts'
     choices) a claim only the scripts reproduce is re-checked with them. ``figures`` shows
-    each surface's learning curves, read from ``figures/`` beside ``out_md``."""
+    each surface's learning curves, read from ``figures/`` beside ``out_md`` in format
+    ``figure_format`` (:data:`gpal.figure_formats.FIGURE_FORMATS`)."""
 
     with connect_read_only(database) as con:
         results = seed_results(con, label)
@@ -202,7 +205,7 @@ def write_report(
             continue
         parts += [Part("h2", title), Part("table", section)]
         if figures and surface != "all":
-            parts.append(Part("img", f"figures/{surface}_learning_curves.png"))
+            parts.append(Part("img", f"figures/{surface}_learning_curves.{figure_format}"))
         parts += comparison_parts(surface, compared)
     parts += speed_parts(speed)
     parts += [

@@ -18,6 +18,8 @@ from pathlib import Path
 import jsonschema
 import yaml
 
+from gpal.figure_formats import FIGURE_FORMATS
+
 CONFIG_SCHEMA_FILE = Path(__file__).with_name("config.schema.yaml")
 
 
@@ -32,9 +34,12 @@ def _parsed_schema() -> dict:
 
 
 def config_schema(surface_names: Iterable[str] = ()) -> dict:
-    """The config schema, with the allowed surface names (from the surface catalog): a
-    fresh copy, which the caller may change."""
+    """The config schema, with the allowed surface names (from the surface catalog) and
+    figure formats (:data:`gpal.figure_formats.FIGURE_FORMATS`): a fresh copy, which the
+    caller may change."""
     schema = copy.deepcopy(_parsed_schema())
+    figures = schema["properties"]["figures"]["properties"]
+    figures["format"]["enum"] = list(FIGURE_FORMATS)
     names = sorted(surface_names)
     if names:
         schema["$defs"]["surface"]["enum"] = names

@@ -103,12 +103,12 @@ rule compare_fit_modes:
         headline=in_results("benchmarks/fast_vs_paper_headline.txt"),
         shadow=in_results("benchmarks/fast_vs_paper_shadow.csv"),
         cells_figure=report(
-            in_results("benchmarks/fast_vs_paper_cells.png"),
+            FIT_MODE_FIGURES["cells"],
             category="Benchmarks",
             caption="../report/fast_vs_paper.rst",
         ),
         shadow_figure=report(
-            in_results("benchmarks/fast_vs_paper_shadow.png"),
+            FIT_MODE_FIGURES["shadow"],
             category="Benchmarks",
             caption="../report/fast_vs_paper.rst",
         ),
@@ -119,6 +119,7 @@ rule compare_fit_modes:
     params:
         min_settled=config["metrics"]["min_settled"],
         out_dir=folder_of("csv"),
+        figure_format=FIGURE_FORMAT,
     threads: 1
     resources:
         mem_mb=2000,
@@ -126,7 +127,8 @@ rule compare_fit_modes:
     shell:
         "gpal bench compare-fit-modes --traces {input.traces} --surfaces {input.surfaces}"
         " --shadow {input.shadow} --claims {input.claims}"
-        " --min-settled {params.min_settled} --out-dir {params.out_dir} 2> {log}"
+        " --min-settled {params.min_settled} --out-dir {params.out_dir}"
+        " --figure-format {params.figure_format} 2> {log}"
 
 
 rule fast_vs_paper:
@@ -143,6 +145,7 @@ rule benchmark_speed:
             in_results("benchmarks/speed.md"), category="Benchmarks", caption="../report/speed.rst"
         ),
         json=in_results("benchmarks/speed.json"),
+        figure=figure_path("benchmarks/speed_townsend_steps"),
     conda:
         ENV
     log:
@@ -150,12 +153,14 @@ rule benchmark_speed:
     params:
         grid=grid_seconds_arg,
         out_dir=folder_of("json"),
+        figure_format=FIGURE_FORMAT,
     threads: 1
     resources:
         mem_mb=2000,
         runtime=60,
     shell:
-        "gpal bench speed --out-dir {params.out_dir} {params.grid} 2> {log}"
+        "gpal bench speed --out-dir {params.out_dir} {params.grid}"
+        " --figure-format {params.figure_format} 2> {log}"
 
 
 rule speed:

@@ -77,6 +77,16 @@ def in_results(path):
     return f"{RESULTS}/{path}"
 
 
+#: The file format of every figure the workflow writes (config `figures.format`).
+FIGURE_FORMAT = config["figures"]["format"]
+
+
+def figure_path(stem):
+    """The figure file ``stem`` (a path inside the results folder, without suffix) in the
+    config's figure format: every figure rule's output and every list of figures."""
+    return in_results(f"{stem}.{FIGURE_FORMAT}")
+
+
 TRACE = in_results("traces/surface={surface}/strategy={strategy}/horizon={horizon}/seed={seed}.parquet")
 DATABASE = in_results("gpal.duckdb")
 SURFACE_FILE = "data/surfaces/{surface}.parquet"
@@ -356,17 +366,17 @@ def surface_files():
 
 def figure_files():
     """Every figure the report shows."""
-    figures = [in_results("figures/surfaces.png")]
-    figures += expand(in_results("figures/{surface}_boxplots.png"), surface=config["surfaces"])
+    figures = [figure_path("figures/surfaces")]
+    figures += expand(figure_path("figures/{surface}_boxplots"), surface=config["surfaces"])
     figures += expand(
-        in_results("figures/{surface}_{strategy}_example.png"),
+        figure_path("figures/{surface}_{strategy}_example"),
         surface=config["surfaces"],
         strategy=active_strategies(),
     )
     return figures
 
 
-FOLLOWUP_FIGURE = in_results("figures/{surface}_followup_curves.png")
+FOLLOWUP_FIGURE = figure_path("figures/{surface}_followup_curves")
 
 
 def followup_figure_args(wildcards, input):
@@ -513,10 +523,14 @@ def animation_files():
     )
 
 
+#: The figures of the fast-vs-paper benchmark (`gpal bench compare-fit-modes` names them
+#: fast_vs_paper_<kind> in the format it is given).
+FIT_MODE_FIGURES = {kind: figure_path(f"benchmarks/fast_vs_paper_{kind}") for kind in ("cells", "shadow")}
 #: Outputs of the benchmark targets (`fast_vs_paper`, `speed`) that the report shows.
-BENCHMARK_REPORT_FILES = tuple(
-    in_results(f"benchmarks/{name}")
-    for name in ("fast_vs_paper.md", "fast_vs_paper_cells.png", "fast_vs_paper_shadow.png", "speed.md")
+BENCHMARK_REPORT_FILES = (
+    in_results("benchmarks/fast_vs_paper.md"),
+    *FIT_MODE_FIGURES.values(),
+    in_results("benchmarks/speed.md"),
 )
 
 

@@ -6,7 +6,7 @@ rule plot_surfaces:
         database=DATABASE,
     output:
         figure=report(
-            in_results("figures/surfaces.png"), category="Surfaces", caption="../report/surfaces.rst"
+            figure_path("figures/surfaces"), category="Surfaces", caption="../report/surfaces.rst"
         ),
     conda:
         ENV
@@ -25,7 +25,7 @@ rule plot_boxplots:
         database=DATABASE,
     output:
         figure=report(
-            in_results("figures/{surface}_boxplots.png"),
+            figure_path("figures/{surface}_boxplots"),
             category="Convergence",
             subcategory="{surface}",
             caption="../report/boxplots.rst",
@@ -48,9 +48,7 @@ rule plot_examples:
         database=DATABASE,
     output:
         figures=report(
-            expand(
-                in_results("figures/{{surface}}_{strategy}_example.png"), strategy=active_strategies()
-            ),
+            expand(figure_path("figures/{{surface}}_{strategy}_example"), strategy=active_strategies()),
             category="Example trials",
             subcategory="{surface}",
             caption="../report/example.rst",

@@ -6,7 +6,7 @@ rule plot_learning_curves:
         database=DATABASE,
     output:
         figure=report(
-            in_results("figures/{surface}_learning_curves.png"),
+            figure_path("figures/{surface}_learning_curves"),
             category="Reproduction",
             subcategory="{surface}",
             caption="../report/learning_curves.rst",
@@ -27,7 +27,7 @@ rule plot_learning_curves:
 rule write_reproduction:
     input:
         database=DATABASE,
-        figures=expand(in_results("figures/{surface}_learning_curves.png"), surface=config["surfaces"]),
+        figures=expand(figure_path("figures/{surface}_learning_curves"), surface=config["surfaces"]),
     output:
         report=in_results("reproduction.md"),
         html=report(
@@ -46,9 +46,12 @@ rule write_reproduction:
     resources:
         mem_mb=1500,
         runtime=10,
+    params:
+        figure_format=FIGURE_FORMAT,
     shell:
         "gpal report --database {input.database} --out {output.report} --csv {output.table}"
-        " --headline {output.headline} --html {output.html} --facts {output.facts} 2> {log}"
+        " --headline {output.headline} --html {output.html} --facts {output.facts}"
+        " --figure-format {params.figure_format} 2> {log}"
 
 
 rule reproduction:

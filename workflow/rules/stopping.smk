@@ -12,7 +12,7 @@ rule write_stopping:
         report=in_results("stopping.md"),
         table=in_results("stopping.csv"),
         trials=in_results("stopping_trials.csv"),
-        figure=in_results("figures/stopping_lag_excess.png"),
+        figure=figure_path("figures/stopping_lag_excess"),
     conda:
         ENV
     log:

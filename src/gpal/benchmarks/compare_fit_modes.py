@@ -32,6 +32,7 @@ from gpal.benchmarks.fit_traces import (
     read_tables,
 )
 from gpal.benchmarks.old_rule import self_check
+from gpal.figure_formats import DEFAULT_FORMAT
 from gpal.files import write_csv, write_text
 from gpal.metrics import MIN_SETTLED
 
@@ -43,10 +44,12 @@ def run(
     min_settled: int = MIN_SETTLED,
     shadow_tables: Sequence[Path] | None = None,
     claims_tables: tuple[Path, Path] | None = None,
+    figure_format: str = DEFAULT_FORMAT,
 ) -> Verdict:
     """Judge the indexed traces (and the optional parts 3 and 4); write the report,
     ``fast_vs_paper.csv`` (parts 1-2 by cell), the claims and shadow CSVs, the old rule's
-    self-check CSV and the two figures. Return the verdict."""
+    self-check CSV and the two figures ``fast_vs_paper_{cells,shadow}`` in format
+    ``figure_format``. Return the verdict."""
     metrics = metrics_of(paired(index), facts, min_settled)
     cells = fit_rule.judge_cells(metrics, facts)
     tests = fit_rule.systematic_tests(cells)
@@ -74,10 +77,13 @@ def run(
     )
     shadow_points = points if points is not None else pd.DataFrame()
     write_csv(shadow_points, out_dir / "fast_vs_paper_shadow.csv")
-    fit_figures.plot_shadow(shadow_points, out_dir / "fast_vs_paper_shadow.png")
-    fit_figures.plot_cells(cells, out_dir / "fast_vs_paper_cells.png")
+    figures = {kind: f"fast_vs_paper_{kind}.{figure_format}" for kind in ("cells", "shadow")}
+    fit_figures.plot_shadow(shadow_points, out_dir / figures["shadow"])
+    fit_figures.plot_cells(cells, out_dir / figures["cells"])
     information = information_lines(metrics, path_agreement(index), check)
-    report = markdown(verdict, seed_text, tests, cells, chance, claims, points, information)
+    report = markdown(
+        verdict, seed_text, tests, cells, chance, claims, points, information, figures
+    )
     write_text(out_dir / "fast_vs_paper.md", report)
     headline = headline_lines(verdict, seed_text, tests, chance, claims, points)
     write_text(out_dir / "fast_vs_paper_headline.txt", "\n".join(headline) + "\n")

@@ -3,7 +3,7 @@ that explains it, and the headline lines the README shows."""
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 
 import numpy as np
 import pandas as pd
@@ -11,7 +11,7 @@ import pandas as pd
 from gpal.benchmarks import fit_rule, shadow
 from gpal.benchmarks.fit_rule import METRICS, Cell, ChanceTest, SystematicTest, Verdict
 from gpal.benchmarks.old_rule import self_check_lines
-from gpal.pages import markdown_table
+from gpal.pages import figure_line, markdown_table
 
 
 def agreement_lines(paths: pd.DataFrame) -> list[str]:
@@ -98,7 +98,7 @@ def _word(ok: bool | None) -> str:
     return "not run" if ok is None else ("pass" if ok else "FAIL")
 
 
-def part2_lines(cells: Sequence[Cell], chance: ChanceTest) -> list[str]:
+def part2_lines(cells: Sequence[Cell], chance: ChanceTest, figure: str) -> list[str]:
     counted = [c for c in cells if c.counted]
     table = pd.DataFrame(
         {
@@ -132,7 +132,7 @@ def part2_lines(cells: Sequence[Cell], chance: ChanceTest) -> list[str]:
         f"- big significant shifts: {chance.big}",
         f"- **{_word(chance.passed)}**",
         "",
-        "![shift per cell](fast_vs_paper_cells.png)",
+        figure_line("shift per cell", figure),
         "",
         _md(table),
         "",
@@ -161,7 +161,7 @@ def part3_lines(claims: pd.DataFrame | None) -> list[str]:
     ]
 
 
-def part4_lines(points: pd.DataFrame | None) -> list[str]:
+def part4_lines(points: pd.DataFrame | None, figure: str) -> list[str]:
     head = ["## Part 4: Townsend, fast against shadow paper fits", ""]
     if points is None:
         return [*head, "Not run: no shadow-fit tables were given.", ""]
@@ -178,7 +178,7 @@ def part4_lines(points: pd.DataFrame | None) -> list[str]:
         f"**{_word(result['passed'] if result['points'] else False)}**",
         f"- same next cell (information): {_fmt(100 * result['same_next'])} % of points",
         "",
-        "![shadow fits](fast_vs_paper_shadow.png)",
+        figure_line("shadow fits", figure),
         "",
         _md(shadow.by_trial(points)) if not points.empty else "(no points)",
         "",
@@ -206,8 +206,10 @@ def markdown(
     claims: pd.DataFrame | None,
     points: pd.DataFrame | None,
     information: list[str],
+    figures: Mapping[str, str],
 ) -> str:
-    """The benchmark's report: the verdict, each part with its figure, then information."""
+    """The benchmark's report: the verdict, each part with its figure (``figures``: the
+    files of kind ``cells`` and ``shadow``, beside the report), then information."""
     out = [
         "# fast vs paper fit mode",
         "",
@@ -217,9 +219,9 @@ def markdown(
         "noise). The rule, its margins and why: docs/fit_modes.md.",
         "",
         *part1_lines(tests),
-        *part2_lines(cells, chance),
+        *part2_lines(cells, chance, figures["cells"]),
         *part3_lines(claims),
-        *part4_lines(points),
+        *part4_lines(points, figures["shadow"]),
         *information,
         "",
         verdict.line(),

@@ -7,7 +7,7 @@ from __future__ import annotations
 import pandas as pd
 
 from gpal.benchmarks.speed_analysis import TrialRun
-from gpal.pages import markdown_table
+from gpal.pages import figure_line, markdown_table
 
 
 def grid_lines(grid: dict[str, object] | None) -> list[str]:
@@ -27,8 +27,9 @@ def grid_lines(grid: dict[str, object] | None) -> list[str]:
     return out
 
 
-def markdown(report: dict, table: pd.DataFrame) -> str:
-    """speed.md: the measured numbers, the targets, the time-per-step table."""
+def markdown(report: dict, table: pd.DataFrame, figure: str) -> str:
+    """speed.md: the measured numbers, the targets, the time-per-step table and its
+    figure (``figure``: its file, beside speed.md)."""
     runs = [TrialRun(**r) for r in report["runs"]]
     env = report["environment"]
     out = [
@@ -76,7 +77,7 @@ def markdown(report: dict, table: pd.DataFrame) -> str:
         "",
         "## Time per step, townsend fast (c)",
         "",
-        "![time per step](speed_townsend_steps.png)",
+        figure_line("time per step", figure),
         "",
         markdown_table(table, compact=True),
         "",

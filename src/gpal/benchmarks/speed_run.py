@@ -20,10 +20,10 @@ those of a real job: the peak RSS comes from ``os.wait4``, i.e. the kernel's
 (f) where the fast trial's process time goes outside its loop: the same trial once more
     under ``python -X importtime``, its import time summed per top-level package.
 
-Writes ``speed.md`` and ``speed.json`` (and ``speed_townsend_steps.png``) into
-``--out-dir``. Usage::
+Writes ``speed.md`` and ``speed.json`` (and the figure ``speed_townsend_steps``, in the
+format ``--figure-format`` names) into ``--out-dir``. Usage::
 
-    gpal bench speed --out-dir results/benchmarks [--grid-seconds FILE]
+    gpal bench speed --out-dir results/benchmarks [--grid-seconds FILE] [--figure-format svg]
 
 This module runs the trials and writes the files; :mod:`speed_analysis` turns the
 measurements into the numbers, :mod:`speed_report` into Markdown, and
@@ -55,6 +55,7 @@ from gpal.benchmarks.speed_analysis import (
     targets,
 )
 from gpal.benchmarks.speed_report import markdown
+from gpal.figure_formats import DEFAULT_FORMAT
 from gpal.files import write_text
 
 #: fast-mode settings that refit at every sample: ``dense_until`` beyond any budget
@@ -147,9 +148,12 @@ def environment() -> dict[str, object]:
     }
 
 
-def run(out_dir: Path, grid_seconds: Path | None, seed: int = 0) -> dict:
-    """Run the benchmark trials one after another and write the report files (the
-    ``grid_seconds`` record is read first, so that a bad one fails before any trial)."""
+def run(
+    out_dir: Path, grid_seconds: Path | None, seed: int = 0, figure_format: str = DEFAULT_FORMAT
+) -> dict:
+    """Run the benchmark trials one after another and write the report files, the figure
+    in ``figure_format`` (the ``grid_seconds`` record is read first, so that a bad one
+    fails before any trial)."""
     grid = read_grid_seconds(grid_seconds)
     out_dir.mkdir(parents=True, exist_ok=True)
     report: dict[str, object] = {"environment": environment()}
@@ -166,7 +170,8 @@ def run(out_dir: Path, grid_seconds: Path | None, seed: int = 0) -> dict:
         imports = import_profile(parabola_fast, work / "imports.parquet")
     runs = [paper, fast, every, town]
     table = step_table(trace)
-    plot_step_times(trace, out_dir / "speed_townsend_steps.png")
+    figure = f"speed_townsend_steps.{figure_format}"
+    plot_step_times(trace, out_dir / figure)
     report.update(
         {
             "load_average_end": list(os.getloadavg()),
@@ -184,5 +189,5 @@ def run(out_dir: Path, grid_seconds: Path | None, seed: int = 0) -> dict:
         }
     )
     write_text(out_dir / "speed.json", json.dumps(report, indent=2, default=float) + "\n")
-    write_text(out_dir / "speed.md", markdown(report, table))
+    write_text(out_dir / "speed.md", markdown(report, table, figure))
     return report

@@ -14,7 +14,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from gpal.cli.common import Parser, Subcommands, check_writable, fail
+from gpal.cli.common import Parser, Subcommands, add_figure_format, check_writable, fail
 
 
 def cmd_bench_grid(args: argparse.Namespace) -> None:
@@ -49,7 +49,7 @@ def cmd_bench_speed(args: argparse.Namespace) -> None:
             f"--grid-seconds {args.grid_seconds} does not exist: pass the record "
             "`gpal bench grid` wrote, or leave the option out"
         )
-    report = run(args.out_dir, args.grid_seconds, args.seed)
+    report = run(args.out_dir, args.grid_seconds, args.seed, args.figure_format)
     for name, t in report["targets"].items():  # type: ignore[union-attr]
         print(f"{name}: {t['value']:.3g} (target {t['target']}, met: {t['met']})", file=sys.stderr)
 
@@ -70,7 +70,9 @@ def cmd_bench_compare_fit_modes(args: argparse.Namespace) -> None:
     index = find_traces(args.traces_dir) if args.traces_dir else index_traces(args.traces)
     facts = facts_from_files(args.surfaces, args.surfaces_dir, mirror_dir(args.raw_dir))
     claims = tuple(args.claims) if args.claims else None
-    verdict = run(index, args.out_dir, facts, args.min_settled, args.shadow, claims)
+    verdict = run(
+        index, args.out_dir, facts, args.min_settled, args.shadow, claims, args.figure_format
+    )
     print(verdict.line(), file=sys.stderr)
 
 
@@ -116,8 +118,9 @@ def _add_speed(bench: Subcommands) -> None:
         "--out-dir",
         type=Path,
         default=Path("results/benchmarks"),
-        help="folder for speed.md, speed.json, PNG",
+        help="folder for speed.md, speed.json and the figure",
     )
+    add_figure_format(speed, "its figure, speed_townsend_steps.*")
     speed.add_argument(
         "--grid-seconds", type=Path, help="file with the pipeline's measured full-grid time"
     )
@@ -155,6 +158,7 @@ def _add_compare_fit_modes(bench: Subcommands) -> None:
         metavar=("PAPER_CSV", "FAST_CSV"),
         help="reproduction tables of the grid in paper and in fast mode (part 3)",
     )
+    add_figure_format(compare, "its figures, fast_vs_paper_{cells,shadow}.*")
     compare.set_defaults(func=cmd_bench_compare_fit_modes)
 
 

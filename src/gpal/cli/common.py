@@ -51,3 +51,26 @@ def check_writable(path: Path) -> None:
             pass
     except OSError as err:
         fail(f"output folder {parent} is not writable ({err.strerror}): choose another --out")
+
+
+def check_figure(path: Path, option: str) -> None:
+    """Refuse early a figure file whose suffix names no format gpal writes figures in
+    (:data:`gpal.figure_formats.FIGURE_FORMATS`), then check that it can be written."""
+    from gpal.figure_formats import format_problem
+
+    problem = format_problem(path, option)
+    if problem:
+        fail(problem)
+    check_writable(path)
+
+
+def add_figure_format(parser: argparse.ArgumentParser, names: str) -> None:
+    """``--figure-format``: the format of the figure files a command names itself."""
+    from gpal.figure_formats import DEFAULT_FORMAT, FIGURE_FORMATS
+
+    parser.add_argument(
+        "--figure-format",
+        choices=tuple(FIGURE_FORMATS),
+        default=DEFAULT_FORMAT,
+        help=f"format of {names} (default {DEFAULT_FORMAT}; the config's figures.format)",
+    )

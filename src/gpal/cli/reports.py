@@ -8,7 +8,14 @@ import json
 import sys
 from pathlib import Path
 
-from gpal.cli.common import DEFAULT_DATABASE, Subcommands, check_writable, fail
+from gpal.cli.common import (
+    DEFAULT_DATABASE,
+    Subcommands,
+    add_figure_format,
+    check_figure,
+    check_writable,
+    fail,
+)
 
 
 def cmd_plot(args: argparse.Namespace) -> None:
@@ -16,7 +23,7 @@ def cmd_plot(args: argparse.Namespace) -> None:
     from gpal.database_read import connect_read_only
 
     for out in args.out:
-        check_writable(Path(out))
+        check_figure(Path(out), "--out")
     with connect_read_only(Path(args.database)) as con:
         if args.kind == "surfaces":
             plotting.plot_surfaces(con, Path(args.out[0]))
@@ -112,6 +119,7 @@ def cmd_report(args: argparse.Namespace) -> None:
         Path(args.headline),
         **{key: Path(value) for key, value in extra.items() if value},
         figures=not args.no_figures,
+        figure_format=args.figure_format,
     )
     written = [args.out, args.csv, args.headline, args.html, args.facts]
     written = [path for path in written if path]
@@ -144,8 +152,9 @@ def cmd_stopping(args: argparse.Namespace) -> None:
     from gpal.stop_report import write_stopping_report
 
     outputs = (args.out, args.csv, args.trials_csv, args.figure)
-    for out in outputs:
+    for out in outputs[:-1]:
         check_writable(Path(out))
+    check_figure(Path(args.figure), "--figure")
     try:
         settings = json.loads(args.settings_json) if args.settings_json else {}
     except json.JSONDecodeError as err:
@@ -168,7 +177,9 @@ def add_plot(sub: Subcommands) -> None:
     plot.add_argument("--database", required=True)
     plot.add_argument("--surface")
     plot.add_argument("--strategy", nargs="+", default=[], help="examples: one per figure")
-    plot.add_argument("--out", nargs="+", required=True, help="figure file(s)")
+    plot.add_argument(
+        "--out", nargs="+", required=True, help="figure file(s), each in the format of its suffix"
+    )
     plot.set_defaults(func=cmd_plot)
 
 
@@ -220,6 +231,7 @@ def add_report(sub: Subcommands) -> None:
     report.add_argument(
         "--no-figures", action="store_true", help="leave out the learning-curve figures"
     )
+    add_figure_format(report, "the learning-curve figures it shows")
     report.add_argument(
         "--update-readme", metavar="README", help="only rewrite README's headline block"
     )
@@ -245,7 +257,7 @@ def add_followup(sub: Subcommands) -> None:
         "--figure",
         nargs=2,
         action="append",
-        metavar=("SURFACE", "PNG"),
+        metavar=("SURFACE", "FIGURE"),
         help="a surface's mean-NRMSE figure to show under its table (repeatable)",
     )
     followup.add_argument(
