@@ -288,6 +288,13 @@ def test_validate_end_to_end_on_traces(
     assert "Path agreement" in text
     assert "Self-check of the rule" in text  # two seeds: too few, and the report says so
     assert (tmp_path / "out" / "fast_vs_paper_self_check.csv").exists()
+    compare_fit_modes.run(
+        index, tmp_path / "svg", lambda name: surface_facts(tiny), figure_format="svg"
+    )
+    svg_text = (tmp_path / "svg" / "fast_vs_paper.md").read_text()
+    for kind in ("cells", "shadow"):  # part 4 is not run here: only part 2 shows its figure
+        assert (tmp_path / "svg" / f"fast_vs_paper_{kind}.svg").read_bytes().startswith(b"<?xml")
+    assert "(fast_vs_paper_cells.svg)" in svg_text and ".png" not in svg_text
 
 
 def test_first_divergence_is_the_first_sample_where_paths_differ() -> None:

@@ -72,5 +72,5 @@ def add_figure_format(parser: argparse.ArgumentParser, names: str) -> None:
         "--figure-format",
         choices=tuple(FIGURE_FORMATS),
         default=DEFAULT_FORMAT,
-        help=f"format of {names} (default {DEFAULT_FORMAT}; the config's figures.format)",
+        help=f"format of {names} (default {DEFAULT_FORMAT}; the workflow passes figures.format)",
     )
