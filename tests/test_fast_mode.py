@@ -245,6 +245,13 @@ def test_validate_end_to_end_on_traces(
     paths = fit_traces.path_agreement(index)
     assert list(paths["seed"]) == [0, 1] and set(paths["samples"]) == {len(traces["paper"])}
     assert "Path agreement" in text
+    compare_fit_modes.run(
+        index, tmp_path / "svg", lambda name: surface_facts(tiny), figure_format="svg"
+    )
+    svg_text = (tmp_path / "svg" / "fast_vs_paper.md").read_text()
+    for kind in ("cells", "shadow"):  # part 4 is not run here: only part 2 shows its figure
+        assert (tmp_path / "svg" / f"fast_vs_paper_{kind}.svg").read_bytes().startswith(b"<?xml")
+    assert "(fast_vs_paper_cells.svg)" in svg_text and ".png" not in svg_text
 
 
 def test_first_divergence_is_the_first_sample_where_paths_differ() -> None:

@@ -38,7 +38,7 @@ STORAGE_VERSION = "v1.0.0"
 
 def sql(name: str) -> str:
     """The text of a packaged SQL file, e.g. ``sql("summary.sql")``."""
-    return resources.files("gpal.database").joinpath("sql", name).read_text()
+    return resources.files(__package__).joinpath("sql", name).read_text()
 
 
 def write_verified(tables: dict[str, pd.DataFrame | None], traces: list[Path], out: Path) -> None:

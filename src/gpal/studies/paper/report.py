@@ -17,6 +17,7 @@ from pathlib import Path
 import pandas as pd
 
 from gpal.database.read import connect_read_only
+from gpal.figures.formats import DEFAULT_FORMAT
 from gpal.files import write_csv, write_text
 from gpal.reference.compare import comparison_parts, side_by_side, speed_parts
 from gpal.reference.speed import cpu_per_sample, speed_table
@@ -141,6 +142,7 @@ def write_report(
     reference: Path | None = None,
     figures: bool = True,
     choices: Path | None = None,
+    figure_format: str = DEFAULT_FORMAT,
 ) -> None:
     """Write the Markdown report, its CSV twin and the four-line headline; with
     ``out_html`` the same report as a self-contained HTML page (for ``snakemake
@@ -150,7 +152,8 @@ def write_report(
     reference causes, and each surface both ran a side-by-side table and the CPU time
     per sample of both; with ``choices`` (the database of gpal's run with the scripts'
     choices) a claim only the scripts reproduce is re-checked with them. ``figures`` shows
-    each surface's learning curves, read from ``figures/`` beside ``out_md``."""
+    each surface's learning curves, read from ``figures/`` beside ``out_md`` in format
+    ``figure_format`` (:data:`gpal.figures.formats.FIGURE_FORMATS`)."""
 
     with connect_read_only(database) as con:
         results = seed_results(con, label)
@@ -203,7 +206,7 @@ def write_report(
             continue
         parts += [Part("h2", title), Part("table", section)]
         if figures and surface != "all":
-            parts.append(Part("img", f"figures/{surface}_learning_curves.png"))
+            parts.append(Part("img", f"figures/{surface}_learning_curves.{figure_format}"))
         parts += comparison_parts(surface, compared)
     parts += speed_parts(speed)
     parts += [
