@@ -83,3 +83,18 @@ def test_a_config_that_cannot_run_is_one_line(config: dict, change, message: str
         plan.check_plan(config, CATALOG)
     assert str(raised.value).startswith(message) or message in str(raised.value)
     assert "\n" not in str(raised.value)
+
+
+def test_the_default_study_takes_its_fit_mode_from_the_schedule(config: dict) -> None:
+    """workflow/config.yaml names no fit mode: every strategy runs in DEFAULT_MODE, and
+    the schema allows exactly the schedule's modes."""
+    from gpal.config.settings import SettingsError, check, config_schema
+    from gpal.gp.schedule import DEFAULT_MODE, MODES
+
+    assert "mode" not in config["trial"]["fit"]
+    assert {plan.fit_mode(config, name) for name in config["strategies"]} == {DEFAULT_MODE}
+    schema = config_schema(CATALOG)
+    assert schema["$defs"]["fit"]["properties"]["mode"]["enum"] == list(MODES)
+    config["trial"]["fit"] = {"mode": "slow"}
+    with pytest.raises(SettingsError, match=r"trial\.fit\.mode: 'slow' is not one of"):
+        check(config, schema)

@@ -62,3 +62,20 @@ def test_a_record_that_is_not_one_is_named(tmp_path: Path) -> None:
     (tmp_path / RECORD).write_text("{not json")
     with pytest.raises(ValueError, match=f"{tmp_path / RECORD} is not a study record"):
         read_record(tmp_path)
+
+
+def test_a_config_that_leaves_the_fit_mode_to_the_default_is_the_same_study(
+    tmp_path: Path,
+) -> None:
+    """The default config names no fit mode: its record is that of the default mode, so
+    a folder recorded with the mode named explicitly takes it, and another mode does not."""
+    from gpal.gp.schedule import DEFAULT_MODE, MODES
+
+    named = {**CONFIG, "trial": {**CONFIG["trial"], "fit": {"mode": DEFAULT_MODE}}}
+    unnamed = {**CONFIG, "trial": {**CONFIG["trial"], "fit": {}}}
+    write_record(tmp_path, study_record(named, TRIALS))
+    assert folder_problem(tmp_path, study_record(unnamed, TRIALS)) is None
+    other = next(mode for mode in MODES if mode != DEFAULT_MODE)
+    changed = {**CONFIG, "trial": {**CONFIG["trial"], "fit": {"mode": other}}}
+    problem = folder_problem(tmp_path, study_record(changed, TRIALS))
+    assert problem is not None and f"trial.fit.mode is {DEFAULT_MODE!r} there" in problem

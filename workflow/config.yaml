@@ -102,13 +102,13 @@ trial:
   n0: 10
   budget_fraction: 0.5
   variance_stop: null
-  # fast: the paper's fit on a schedule (every sample up to 100, then every 5 % more
-  # data), the exact posterior in between; allowed as the default by the calibrated rule
-  # of `snakemake -j2 fast_vs_paper` (docs/fit_modes.md). paper: a fresh fit at every
+  # fit.mode, unset here: gpal's default (gpal.gp.schedule.DEFAULT_MODE, fast: the paper's
+  # fit on a schedule, gpal.gp.schedule.FitSettings, the exact posterior in between;
+  # allowed as the default by the calibrated rule of `snakemake -j2 fast_vs_paper`,
+  # docs/fit_modes.md). paper: a fresh fit at every
   # sample, as the paper did (the grid then needs CPU-days, Townsend most of it): pass a
   # file holding `trial: {fit: {mode: paper}}` and a results_dir of its own with --configfile.
-  fit:
-    mode: fast
+  fit: {}
 
 # Strategy -> horizons (cells, or "global") and number of seeds (0..seeds-1).
 strategies:

@@ -20,7 +20,7 @@ rule trial_template:
     params:
         strategy="",
         settings="{}",
-        fit="paper",
+        fit="",
         plugin="",
     shell:
         "OMP_NUM_THREADS=1 MKL_NUM_THREADS=1 gpal trial"

@@ -11,6 +11,7 @@ from dataclasses import replace
 from pathlib import Path
 
 from gpal.cli.common import Subcommands, check_writable, fail
+from gpal.gp.schedule import DEFAULT_MODE, MODES
 
 
 def _settings_from_json(text: str | None) -> dict[str, object]:
@@ -119,7 +120,7 @@ def cmd_trial(args: argparse.Namespace) -> None:
     import torch
 
     from gpal.config.settings import check_stopping_settings, check_trial_settings
-    from gpal.gp.schedule import DEFAULT_MODE, FitSettings
+    from gpal.gp.schedule import FitSettings
     from gpal.trial.simulate import TrialConfig, run_trial
 
     torch.set_num_threads(1)  # one core per job; Snakemake runs jobs side by side
@@ -245,8 +246,8 @@ def add_trial(sub: Subcommands) -> None:
     trial.add_argument("--out", required=True, help="trace Parquet file to write")
     trial.add_argument(
         "--fit",
-        choices=("paper", "fast"),
-        help="GP fit mode (default: settings' fit.mode, else gpal.gp.schedule.DEFAULT_MODE, fast)",
+        choices=MODES,
+        help=f"GP fit mode (default: settings' fit.mode, else {DEFAULT_MODE})",
     )
     trial.add_argument(
         "--settings-json", help="JSON: n0, budget_fraction, budget_samples, base_seed, fit, ..."

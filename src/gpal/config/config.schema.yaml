@@ -330,7 +330,7 @@ $defs:
     type: object
     additionalProperties: false
     properties:
-      mode: {enum: [paper, fast]}
+      mode: {description: "paper or fast; the workflow sets the allowed modes from gpal.gp.schedule.MODES (default DEFAULT_MODE)"}
       iterations: {type: integer, minimum: 1}
       lr: {type: number, exclusiveMinimum: 0}
       warm_iterations: {type: integer, minimum: 0, description: "0 = cold refits (validated)"}

@@ -19,6 +19,7 @@ import jsonschema
 import yaml
 
 from gpal.figures.formats import FIGURE_FORMATS
+from gpal.gp.schedule import MODES
 
 CONFIG_SCHEMA_FILE = Path(__file__).with_name("config.schema.yaml")
 
@@ -35,10 +36,12 @@ def _parsed_schema() -> dict:
 
 
 def config_schema(surface_names: Iterable[str] = ()) -> dict:
-    """The config schema, with the allowed surface names (from the surface catalog) and
-    figure formats (:data:`gpal.figures.formats.FIGURE_FORMATS`): a fresh copy, which the
-    caller may change."""
+    """The config schema, with the allowed surface names (from the surface catalog), fit
+    modes (:data:`gpal.gp.schedule.MODES`) and figure formats
+    (:data:`gpal.figures.formats.FIGURE_FORMATS`): a fresh copy, which the caller may
+    change."""
     schema = copy.deepcopy(_parsed_schema())
+    schema["$defs"]["fit"]["properties"]["mode"]["enum"] = list(MODES)
     figures = schema["properties"]["figures"]["properties"]
     figures["format"]["enum"] = list(FIGURE_FORMATS)
     names = sorted(surface_names)

@@ -17,15 +17,19 @@ from pathlib import Path
 from typing import Any
 
 from gpal.files import atomic_path
+from gpal.gp.schedule import DEFAULT_MODE
 
 RECORD = "study.json"
 
 
 def trial_settings(config: Mapping[str, Any]) -> dict[str, Any]:
-    """The config's settings that decide what a trace holds (not which trials run)."""
+    """The config's settings that decide what a trace holds (not which trials run), the
+    trial's fit mode resolved to the default where the config names none (the same
+    traces, so the same study)."""
     stopping = config.get("stopping", {})
+    fit = {"mode": DEFAULT_MODE, **config["trial"].get("fit", {})}
     return {
-        "trial": config["trial"],
+        "trial": {**config["trial"], "fit": fit},
         "noise_model": config.get("noise_model"),
         "surface_budgets": config.get("surface_budgets", {}),
         "stopping": {"stop": stopping.get("stop"), "rules": stopping.get("rules", {})},

@@ -9,9 +9,12 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-#: The fit mode a run takes when its settings name none: `gpal trial` and the pipeline
-#: alike (workflow/config.yaml states it too). ``fast``, which the calibrated rule of
-#: ``snakemake -j2 fast_vs_paper`` allows (docs/fit_modes.md).
+#: The fit modes: ``paper`` (a fresh fit at every sample, as the paper did) and ``fast``
+#: (the same fit on a schedule, the exact posterior in between).
+MODES = ("paper", "fast")
+#: The fit mode a run takes when its settings name none, `gpal trial` and the pipeline
+#: alike: ``fast``, which the calibrated rule of ``snakemake -j2 fast_vs_paper`` allows
+#: (docs/fit_modes.md).
 DEFAULT_MODE = "fast"
 
 

@@ -26,7 +26,7 @@ from gpal.config.settings import sample_budget, walk_problem
 from gpal.data.surfaces import Surface
 from gpal.gp.learner import FitRecord, Learner
 from gpal.gp.posterior import GridPosterior
-from gpal.gp.schedule import FitSettings
+from gpal.gp.schedule import MODES, FitSettings
 from gpal.stopping import TruthFreeTrace, make_rule
 from gpal.strategies import StepView, Strategy, make_strategy, parse_horizon
 from gpal.strategies.plugins import STEP_SECONDS, plugin_file
@@ -125,8 +125,10 @@ class TrialConfig:
             )
         if self.n0 < 1:
             raise TrialConfigError(f"n0 {self.n0} must be >= 1 (the paper uses 10)")
-        if self.fit.mode not in ("paper", "fast"):
-            raise TrialConfigError(f"fit mode {self.fit.mode!r} is unknown: use paper or fast")
+        if self.fit.mode not in MODES:
+            raise TrialConfigError(
+                f"fit mode {self.fit.mode!r} is unknown: use {' or '.join(MODES)}"
+            )
         if self.stop is not None:
             make_rule(self.stop, self.stopping)  # an unknown rule or parameter: one line
 
