@@ -25,9 +25,18 @@ from pathlib import Path
 import numpy as np
 import pytest
 import rasterio
+from folders import unwritable
 from rasterio.transform import Affine
 from rasters import MOON_CRS, write_geotiff
-from workflow_runs import copy_workflow, gpal_in_process, shared_mirror, snakemake
+from workflow_runs import (
+    PARABOLA,
+    PARABOLA_RESULTS,
+    PARABOLA_SURFACE,
+    copy_workflow,
+    gpal_in_process,
+    shared_mirror,
+    snakemake,
+)
 
 from gpal.surfaces import DEM_FILE, LAMP_FILE
 
@@ -480,3 +489,25 @@ def test_bad_input_fails_with_one_line_and_writes_nothing(case: Case, tmp_path: 
         new = {p for p in new if p.is_file() or any(q.is_file() for q in p.rglob("*"))}
     assert new == set(), new
     assert not any(Path(arg).exists() for arg in args if arg.startswith("/proc/gpal"))
+
+
+@pytest.mark.pipeline
+def test_an_unwritable_surfaces_folder_names_the_folder_and_a_pipeline_fix(
+    tmp_path: Path,
+) -> None:
+    """Rule grid_surface on a data/surfaces/ that takes no new file (made immutable, which
+    stops root too): its log holds one line naming the folder and a fix a Snakemake user
+    can apply (the rule, not the user, chooses --out)."""
+    workdir = copy_workflow(tmp_path / "run")
+    surfaces = workdir / "data" / "surfaces"
+    surfaces.mkdir(parents=True)
+    target = f"data/surfaces/{PARABOLA_SURFACE}.parquet"
+    with unwritable(surfaces, "the unwritable-folder tests"):
+        result = snakemake(workdir, "-c1", target, configfile=PARABOLA, check=False)
+    assert result.returncode != 0
+    assert list(surfaces.iterdir()) == []
+    log = workdir / PARABOLA_RESULTS / "logs" / "grid_surface" / f"{PARABOLA_SURFACE}.log"
+    assert log.read_text().splitlines() == [
+        "gpal: error: output folder data/surfaces is not writable (Operation not permitted): "
+        "make data/surfaces writable and rerun (or, running gpal by hand, choose another --out)"
+    ]

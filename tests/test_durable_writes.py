@@ -13,13 +13,13 @@ from __future__ import annotations
 import errno
 import hashlib
 import os
-import subprocess
 from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import duckdb
 import numpy as np
 import pytest
+from folders import tmpfs
 from rasterio.transform import Affine
 from rasters import write_geotiff
 from workflow_runs import gpal_in_process
@@ -33,23 +33,11 @@ FAKE_RAW = b"raw bytes standing in for a raster\n" * 64
 
 @pytest.fixture
 def small_disk(tmp_path: Path) -> Iterator[Path]:
-    """A 4 MiB tmpfs: as root it mounts here and in CI; elsewhere the test fails, saying so."""
+    """A 4 MiB tmpfs (see :func:`folders.tmpfs`)."""
     mount = tmp_path / "disk"
     mount.mkdir()
-    done = subprocess.run(
-        ["mount", "-t", "tmpfs", "-o", "size=4m", "tmpfs", str(mount)],
-        capture_output=True,
-        text=True,
-    )
-    if done.returncode != 0:
-        pytest.fail(
-            f"cannot mount a tmpfs at {mount} ({done.stderr.strip()}): the full-disk tests "
-            "need root (or CAP_SYS_ADMIN); they are not skipped"
-        )
-    try:
-        yield mount
-    finally:
-        subprocess.run(["umount", "-l", str(mount)], check=False)
+    with tmpfs(mount, "size=4m", "the full-disk tests") as disk:
+        yield disk
 
 
 def _fill(disk: Path) -> None:

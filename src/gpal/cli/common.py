@@ -29,6 +29,11 @@ def fail(message: str) -> NoReturn:
     raise SystemExit(EXIT_USAGE)
 
 
+#: The other fix of an unwritable output, for a command run by hand: in the pipeline the
+#: rule names the output, so the fix a Snakemake user can apply comes first.
+BY_HAND = "(or, running gpal by hand, choose another --out)"
+
+
 def check_writable(path: Path) -> None:
     """Refuse early (before any work) if the output folder cannot be created or written.
 
@@ -45,9 +50,15 @@ def check_writable(path: Path) -> None:
     while not probe.exists() and probe != probe.parent:
         probe = probe.parent
     if not probe.is_dir():
-        fail(f"output folder {parent} cannot be created: {probe} is a file: choose another --out")
+        fail(
+            f"output folder {parent} cannot be created: {probe} is a file: move {probe} "
+            f"away and rerun {BY_HAND}"
+        )
     try:
         with tempfile.TemporaryFile(dir=probe):
             pass
     except OSError as err:
-        fail(f"output folder {parent} is not writable ({err.strerror}): choose another --out")
+        fail(
+            f"output folder {parent} is not writable ({err.strerror}): make {probe} "
+            f"writable and rerun {BY_HAND}"
+        )
