@@ -8,14 +8,17 @@ lets two writers of the same file run side by side without clobbering each other
 half-written file. On any failure the temporary file is removed and the previous
 destination stays exactly as it was; an operating-system error (a full disk, a
 read-only folder) becomes a one-line :class:`WriteError` naming the file and the fix.
+Files that belong together (a report's page, table and headline) are written as one set
+(:func:`write_texts`): all new or all old, whatever interrupts the writing.
 """
 
 from __future__ import annotations
 
 import errno
 import os
+import signal
 import tempfile
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping
 from contextlib import contextmanager
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -67,16 +70,33 @@ def temporary_name(path: Path, suffix: str = ".tmp") -> Path:
     return Path(tmp)
 
 
-def commit(tmp: Path, path: Path) -> None:
-    """Make the finished temporary file ``tmp`` the file ``path``: fsync, umask mode, rename.
+def finish(tmp: Path) -> None:
+    """Ready the written temporary file ``tmp`` to be renamed: fsync, umask mode.
 
     The mode is what ``open()`` would have given a new file (0666 less the umask),
     because :func:`tempfile.mkstemp` creates its file readable by its owner only.
     """
     fsync_path(tmp)
     os.chmod(tmp, 0o666 & ~current_umask())
+
+
+def commit(tmp: Path, path: Path) -> None:
+    """Make the finished temporary file ``tmp`` the file ``path``: fsync, umask mode, rename."""
+    finish(tmp)
     os.replace(tmp, path)
     fsync_path(Path(path).parent)
+
+
+@contextmanager
+def signals_held() -> Iterator[None]:
+    """Hold SIGINT and SIGTERM back inside the block; one that arrived meanwhile is
+    delivered when the block ends (so a few renames are never cut in two)."""
+    held = {signal.SIGINT, signal.SIGTERM}
+    previous = signal.pthread_sigmask(signal.SIG_BLOCK, held)
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
 
 
 @contextmanager
@@ -108,3 +128,29 @@ def write_csv(frame: pd.DataFrame, path: Path) -> None:
     """Write ``frame`` to ``path`` as CSV, without its index, atomically."""
     with atomic_path(path) as tmp:
         frame.to_csv(tmp, index=False)
+
+
+def write_texts(texts: Mapping[Path, str]) -> None:
+    """Write each text to its path, the files as one set: every text is written to a
+    temporary file beside its destination and flushed first; only then are all renamed
+    over their destinations, one after the other with SIGINT and SIGTERM held back. A
+    failure or an interruption while writing leaves every destination as it was, and no
+    temporary file (an :class:`OSError` is raised as a :class:`WriteError`)."""
+    temporaries: dict[Path, Path] = {}
+    current = Path()
+    try:
+        for path, text in texts.items():
+            current = Path(path)
+            temporaries[current] = temporary_name(current)
+            temporaries[current].write_text(text, encoding="utf-8")
+            finish(temporaries[current])
+        with signals_held():
+            for current, tmp in temporaries.items():
+                os.replace(tmp, current)
+        for folder in {path.parent for path in temporaries}:
+            fsync_path(folder)
+    except OSError as err:
+        raise write_error(current, err) from None
+    finally:
+        for tmp in temporaries.values():
+            tmp.unlink(missing_ok=True)

@@ -18,7 +18,7 @@ import pandas as pd
 from gpal.causes import CAUSES, REFERENCE_CAUSES
 from gpal.checks import NOT, NOT_RUN, PARTLY, REPRODUCED, Config, reference_line
 from gpal.database_read import connect_read_only
-from gpal.files import write_csv, write_text
+from gpal.files import write_texts
 from gpal.pages import Part, markdown, render_html
 from gpal.paper_claims import DISTANCE, GPAL, RMSE, SAMPLES, SURFACE_TITLES
 from gpal.reference.compare import comparison_parts, side_by_side, speed_parts
@@ -149,7 +149,9 @@ def write_report(
     reference causes, and each surface both ran a side-by-side table and the CPU time
     per sample of both; with ``choices`` (the database of gpal's run with the scripts'
     choices) a claim only the scripts reproduce is re-checked with them. ``figures`` shows
-    each surface's learning curves, read from ``figures/`` beside ``out_md``."""
+    each surface's learning curves, read from ``figures/`` beside ``out_md``. The outputs
+    are written as one set (:func:`gpal.files.write_texts`): an interrupted report leaves
+    the previous one whole, never a page newer than its table."""
 
     with connect_read_only(database) as con:
         results = seed_results(con, label)
@@ -214,10 +216,13 @@ def write_report(
         ),
         Part("table", loo),
     ]
-    write_text(out_md, markdown(parts))
+    outputs = {
+        out_md: markdown(parts),
+        out_csv: claims.to_csv(index=False),
+        out_headline: "\n".join(lines) + "\n",
+    }
     if out_html is not None:
-        write_text(out_html, render_html(parts, "Reproduction report", Path(out_md).parent))
+        outputs[out_html] = render_html(parts, "Reproduction report", Path(out_md).parent)
     if out_facts is not None:
-        write_text(out_facts, json.dumps(facts, indent=2, sort_keys=True) + "\n")
-    write_csv(claims, out_csv)
-    write_text(out_headline, "\n".join(lines) + "\n")
+        outputs[out_facts] = json.dumps(facts, indent=2, sort_keys=True) + "\n"
+    write_texts(outputs)

@@ -2,10 +2,11 @@
 
 Only this package touches argv, paths and exit codes. Every known failure is a
 one-line message on stderr naming the problem and the fix, with exit status 2
-(:data:`EXIT_USAGE`), and nothing is written. Each topic module adds its subcommands
-(:mod:`.trial`, :mod:`.data`, :mod:`.database`, :mod:`.reports`, :mod:`.bench`,
-:mod:`.reference`);
-:func:`build_parser` lists them in the order ``gpal --help`` shows.
+(:data:`EXIT_USAGE`), and nothing is written; SIGINT or SIGTERM stops a command with
+one line too (:func:`~gpal.cli.common.stops_on_signals`). Each topic module adds its
+subcommands (:mod:`.trial`, :mod:`.data`, :mod:`.database`, :mod:`.reports`,
+:mod:`.bench`, :mod:`.reference`); :func:`build_parser` lists them in the order
+``gpal --help`` shows.
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ import sys
 from collections.abc import Sequence
 
 from gpal.cli import bench, data, database, reference, reports, trial
-from gpal.cli.common import EXIT_USAGE, Parser, fail
+from gpal.cli.common import EXIT_USAGE, Parser, fail, stops_on_signals
 from gpal.cli.plugins import load_plugins
 
 __all__ = ["EXIT_USAGE", "build_parser", "load_plugins", "main"]
@@ -62,7 +63,8 @@ def main(argv: Sequence[str] | None = None) -> None:
         fail(f"`gpal {args.command}` takes no arguments after --")
     args.passed_on = passed_on
     try:
-        args.func(args)
+        with stops_on_signals(args.command):
+            args.func(args)
     except ValueError as err:  # every gpal error class is a ValueError with a one-line fix
         fail(str(err).splitlines()[0])
     except OSError as err:  # e.g. a full disk met outside gpal's own writers

@@ -1,10 +1,15 @@
 """What every subcommand shares: the one-line parser, the one-line failure (exit
-status :data:`EXIT_USAGE`) and the early check that an output can be written."""
+status :data:`EXIT_USAGE`), the one-line stop on SIGINT or SIGTERM and the early check
+that an output can be written."""
 
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
+import threading
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import NoReturn
 
@@ -32,6 +37,42 @@ def fail(message: str) -> NoReturn:
 #: The other fix of an unwritable output, for a command run by hand: in the pipeline the
 #: rule names the output, so the fix a Snakemake user can apply comes first.
 BY_HAND = "(or, running gpal by hand, choose another --out)"
+
+
+class Interrupted(KeyboardInterrupt):
+    """A stop signal arrived: unwinds the command as Ctrl-C does, so that every
+    temporary file is removed on the way out."""
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(signal.Signals(signum).name)
+        self.signum = signum
+
+
+def _raise_interrupted(signum: int, frame: object) -> None:
+    raise Interrupted(signum)
+
+
+@contextmanager
+def stops_on_signals(command: str) -> Iterator[None]:
+    """Run ``gpal command`` so that SIGINT (Ctrl-C) or SIGTERM (``kill``, a cluster's
+    time limit) ends it with one line on stderr and exit status 128 + the signal's number
+    (130, 143), as a shell reports a process the signal stopped. SIGTERM would otherwise
+    kill the process at once, leaving its temporary files behind."""
+    in_main = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGTERM, _raise_interrupted) if in_main else None
+    try:
+        yield
+    except KeyboardInterrupt as stop:
+        signum = stop.signum if isinstance(stop, Interrupted) else signal.SIGINT
+        print(
+            f"gpal: interrupted by {signal.Signals(signum).name}: `gpal {command}` stopped "
+            "before it finished; no file is left half-written: rerun it",
+            file=sys.stderr,
+        )
+        raise SystemExit(128 + signum) from None
+    finally:
+        if in_main:
+            signal.signal(signal.SIGTERM, previous)
 
 
 def check_writable(path: Path) -> None:
