@@ -6,10 +6,17 @@ strategy under workflow/rules/strategies/.
 
 from snakemake.utils import min_version
 
+from gpal.settings import config_error, config_file_problem
+
 min_version("8.0")
 
+# Snakemake's own message for a config file it cannot parse names neither file nor line.
+WORKFLOW_CONFIG = "workflow/config.yaml"
+if config_file_problem(WORKFLOW_CONFIG):
+    raise config_error(config_file_problem(WORKFLOW_CONFIG))
 
-configfile: "workflow/config.yaml"
+
+configfile: WORKFLOW_CONFIG
 
 
 report: "workflow/report/workflow.rst"

@@ -402,6 +402,11 @@ CASES: dict[str, Case] = {
         ("config: unknown key 'seedz' under strategies.gpal", "allowed are fit, horizons, seeds"),
         **SNAKEMAKE,
     ),
+    "config that is not valid YAML": Case(
+        _config(_sub("\nnoise_model: gaussian", "\nnoise_model: [gaussian")),
+        ("config: workflow/config.yaml line", "not valid YAML", "fix the syntax there"),
+        **SNAKEMAKE,
+    ),
     "config key typo at the top level": Case(
         _config(_sub("\nsurfaces:", "\nsurfacez:")),
         ("unknown key 'surfacez' at the top level", "allowed are", "surfaces"),

@@ -191,3 +191,21 @@ def test_a_number_yaml_reads_as_text_is_named_with_the_way_to_write_it() -> None
         "config: trial.variance_stop: '1e-9' is text, not a number: YAML reads an exponent "
         "without a decimal point as text, write 1.0e-9"
     )
+
+
+def test_a_config_file_that_is_not_yaml_is_named_with_its_line(tmp_path: Path) -> None:
+    from gpal.settings import config_file_problem
+
+    config = tmp_path / "bad.yaml"
+    config.write_text("results_dir: results/x\nsurfaces: [parabola\ntrial: {n0: 3}\n")
+    assert config_file_problem(config) == (
+        f"{config} line 3, column 6: not valid YAML (while parsing a flow sequence: expected "
+        "',' or ']', but got ':'): fix the syntax there"
+    )
+    config.write_text("surfaces: [parabola]\nsurfaces: [townsend]\n")
+    assert config_file_problem(config) == (
+        f"{config} line 2: key 'surfaces' appears twice in one mapping (YAML keeps only the "
+        "last): keep one"
+    )
+    config.write_text("surfaces: [parabola]\n")
+    assert config_file_problem(config) is None

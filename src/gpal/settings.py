@@ -66,14 +66,20 @@ class _UniqueKeyLoader(yaml.SafeLoader):
         return super().construct_mapping(node, deep=deep)
 
 
-def duplicate_key_problem(path: Path) -> str | None:
-    """``FILE line N: key 'k' appears twice ...`` for a config file with a repeated key,
-    else None (a file that is not valid YAML is left to Snakemake's own message)."""
+def config_file_problem(path: Path) -> str | None:
+    """``FILE line N: ...`` for a config file that is not valid YAML (where the parser
+    stopped, and why) or repeats a key in one mapping, else None (a file that cannot be
+    read is left to Snakemake's own message, which names it)."""
     try:
         yaml.load(Path(path).read_text(), Loader=_UniqueKeyLoader)
     except SettingsError as err:
         return f"{path} {err}"
-    except (OSError, yaml.YAMLError):
+    except yaml.MarkedYAMLError as err:
+        mark = err.problem_mark or err.context_mark
+        where = f" line {mark.line + 1}, column {mark.column + 1}" if mark else ""
+        why = ": ".join(filter(None, (err.context, err.problem)))
+        return f"{path}{where}: not valid YAML ({why}): fix the syntax there"
+    except (OSError, UnicodeDecodeError, yaml.YAMLError):
         return None
     return None
 

@@ -51,11 +51,12 @@ def check_plan(config):
 
 def check_config_files():
     """Each config file this run merges names every key once: YAML would keep the last
-    of two silently (else one line, then exit 1)."""
-    from gpal.settings import duplicate_key_problem
+    of two silently (else one line, then exit 1). Their syntax was checked before they
+    were read: the Snakefile's own by the Snakefile, a --configfile by Snakemake."""
+    from gpal.settings import config_file_problem
 
     for path in workflow.configfiles:
-        problem = duplicate_key_problem(path)
+        problem = config_file_problem(path)
         if problem:
             raise config_error(problem)
 
