@@ -108,7 +108,7 @@ CONFIG_CASES = {
     ),
     "more trials than a run can hold": (
         'strategies:\n  gpal: {horizons: ["1"], seeds: 20000}\n',
-        ["120084 trials", "more than 100000"],
+        ["120084 trials", "more than 2000", "split the study"],
     ),
     "NaN in the config": ("trial:\n  budget_fraction: .nan\n", ["budget_fraction", "finite"]),
     "a strategy written twice": (

@@ -72,7 +72,7 @@ def test_the_default_study_plans_192_trials_and_passes(config: dict) -> None:
          "surface_budgets.parabola = 442 exceeds the 441 cells of parabola"),
         (lambda c: [entry.update(seeds=0) for entry in c["strategies"].values()],
          "no trial left"),
-        (lambda c: c["strategies"]["gpal"].update(seeds=20_000), "more than 100000"),
+        (lambda c: c["strategies"]["gpal"].update(seeds=20_000), "more than 2000"),
     ],
     ids=["horizon", "walk", "budget", "no trial", "too many"],
 )  # fmt: skip
@@ -83,3 +83,25 @@ def test_a_config_that_cannot_run_is_one_line(config: dict, change, message: str
         plan.check_plan(config, CATALOG)
     assert str(raised.value).startswith(message) or message in str(raised.value)
     assert "\n" not in str(raised.value)
+
+
+def test_the_trial_cap_names_itself_why_and_the_fix(config: dict) -> None:
+    """A run may plan up to plan.MAX_TRIALS trials (the DAG is still built in seconds,
+    `gpal bench dag`); one more is refused with the cap, the reason and the way out."""
+    config = copy.deepcopy(config)
+    config["surfaces"] = ["parabola"]
+    config["strategies"] = {
+        "spiral": {"horizons": ["1"], "seeds": plan.MAX_TRIALS},
+        "boustrophedon": {"horizons": ["1"], "seeds": 0},
+        "gpal": {"horizons": ["1"], "seeds": 0},
+    }
+    plan.check_plan(config, CATALOG)
+    config["strategies"]["gpal"]["seeds"] = 1
+    with pytest.raises(plan.PlanError) as raised:
+        plan.check_plan(config, CATALOG)
+    assert str(raised.value) == (
+        f"{plan.MAX_TRIALS + 1} trials in one run is more than {plan.MAX_TRIALS}, beyond which "
+        "Snakemake takes minutes to plan the run before its first job "
+        "(docs/troubleshooting.md): split the study into several configs, each with its own "
+        "results_dir, or use fewer seeds, horizons or surfaces"
+    )

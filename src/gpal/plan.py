@@ -20,8 +20,10 @@ from gpal.surfaces import SurfaceSpec, nominal_cells
 Config = Mapping[str, Any]
 Catalog = Mapping[str, SurfaceSpec]
 
-#: More trials than this in one run is a config mistake, not a study.
-MAX_TRIALS = 100_000
+#: The most trials one run may plan: Snakemake builds the DAG of every job before the
+#: first starts, in seconds up to this size and in minutes beyond it (measured by
+#: `gpal bench dag`, docs/troubleshooting.md "How many trials one run holds").
+MAX_TRIALS = 2_000
 
 
 class PlanError(ValueError):
@@ -175,6 +177,8 @@ def check_plan(config: Config, catalog: Catalog) -> None:
         )
     if trials > MAX_TRIALS:
         raise PlanError(
-            f"{trials} trials in one run is more than {MAX_TRIALS}: fewer seeds, "
-            "horizons or surfaces (or split the study into several configs)"
+            f"{trials} trials in one run is more than {MAX_TRIALS}, beyond which Snakemake "
+            "takes minutes to plan the run before its first job (docs/troubleshooting.md): "
+            "split the study into several configs, each with its own results_dir, or use "
+            "fewer seeds, horizons or surfaces"
         )

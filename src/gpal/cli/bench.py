@@ -84,6 +84,18 @@ def cmd_bench_gradient(args: argparse.Namespace) -> None:
     print(f"bench gradient: {len(table)} sizes -> {args.out}", file=sys.stderr)
 
 
+def cmd_bench_dag(args: argparse.Namespace) -> None:
+    """Time Snakemake's planning of studies of several sizes; write the table."""
+    from gpal.benchmarks.dag import SIZES, run
+
+    check_writable(args.out)
+    if not (args.repo / "Snakefile").is_file():
+        fail(f"--repo {args.repo} holds no Snakefile: pass the repository's folder")
+    table = run(args.repo, args.out, args.sizes or SIZES)
+    print(table.to_string(index=False))
+    print(f"bench dag: {len(table)} sizes -> {args.out}", file=sys.stderr)
+
+
 def _add_grid(bench: Subcommands) -> None:
     grid = bench.add_parser(
         "grid",
@@ -178,16 +190,34 @@ def _add_gradient(bench: Subcommands) -> None:
     gradient.set_defaults(func=cmd_bench_gradient)
 
 
+def _add_dag(bench: Subcommands) -> None:
+    dag = bench.add_parser(
+        "dag", help="how long `snakemake -n` takes to plan a study of N trials (the trial cap)"
+    )
+    dag.add_argument("--repo", type=Path, default=Path("."), help="repository whose workflow")
+    dag.add_argument(
+        "--out",
+        type=Path,
+        default=Path("results/benchmarks/dag.md"),
+        help="Markdown table to write (and its .csv beside it)",
+    )
+    dag.add_argument(
+        "--sizes", type=int, nargs="+", help="trials per study (default: gpal.benchmarks.dag.SIZES)"
+    )
+    dag.set_defaults(func=cmd_bench_dag)
+
+
 def add_bench(sub: Subcommands) -> None:
-    """`gpal bench grid | speed | compare-fit-modes | gradient`."""
+    """`gpal bench grid | speed | compare-fit-modes | gradient | dag`."""
     bench = sub.add_parser(
         "bench",
         help="benchmarks: `gpal bench grid [-- SNAKEMAKE ARGS]` times the full pipeline, "
         "`speed` the fit modes, `compare-fit-modes` judges fast against paper, `gradient` the "
-        "fast fit's gradient against autograd",
+        "fast fit's gradient against autograd, `dag` Snakemake's planning time per study size",
     )
     kinds = bench.add_subparsers(dest="kind", required=True, parser_class=Parser)
     _add_grid(kinds)
     _add_speed(kinds)
     _add_compare_fit_modes(kinds)
     _add_gradient(kinds)
+    _add_dag(kinds)

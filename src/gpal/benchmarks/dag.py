@@ -1,0 +1,103 @@
+"""How long Snakemake takes to plan a study of N trials: the measurement behind
+:data:`gpal.plan.MAX_TRIALS` (docs/troubleshooting.md, "How many trials one run holds").
+
+For each size N, a copy of the workflow (``Snakefile`` and ``workflow/``) in a temporary
+folder plans N trials on the cheapest surface (N seeds of ``spiral`` at horizon 1 on
+``parabola``, every other strategy switched off) with ``snakemake -n --quiet``: a dry run,
+so the time is that of reading the workflow and building the DAG, which every run of
+that study pays before its first job. Per size it records the wall time, the CPU time of
+the Snakemake process and its peak resident memory (``ru_maxrss`` from ``os.wait4``),
+and the other processes' share of the machine meanwhile (a shared machine slows the
+wall time), and writes a Markdown table and a CSV::
+
+    gpal bench dag --out results/benchmarks/dag.md [--sizes 500 1000 2000 5000]
+"""
+
+from __future__ import annotations
+
+import os
+import platform
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Sequence
+from pathlib import Path
+
+import pandas as pd
+
+from gpal.files import write_texts
+from gpal.pages import markdown_table
+
+#: The study sizes planned by default: around and beyond the cap.
+SIZES = (500, 1000, 2000, 5000, 10000)
+
+
+def study_config(trials: int, results_dir: str) -> str:
+    """A config of ``trials`` trials: seeds of one cheap strategy on the cheapest surface."""
+    return (
+        f"results_dir: {results_dir}\n"
+        "surfaces: [parabola]\n"
+        "strategies:\n"
+        f'  spiral: {{horizons: ["1"], seeds: {trials}}}\n'
+        '  boustrophedon: {horizons: ["1"], seeds: 0}\n'
+        '  gpal: {horizons: ["1"], seeds: 0}\n'
+    )
+
+
+def _busy_seconds() -> float:
+    """CPU seconds every process of the machine has used since boot (/proc/stat)."""
+    fields = Path("/proc/stat").read_text().splitlines()[0].split()[1:]
+    user, nice, system = (int(v) for v in fields[:3])
+    return (user + nice + system) / os.sysconf("SC_CLK_TCK")
+
+
+def plan_once(workflow: Path, trials: int) -> dict[str, float | int]:
+    """Time one ``snakemake -n --quiet`` of a ``trials``-trial study in ``workflow``."""
+    config = workflow / f"dag_{trials}.yaml"
+    config.write_text(study_config(trials, f"results/dag_{trials}"))
+    command = [sys.executable, "-m", "snakemake", "-n", "--quiet", "--configfile", config.name]
+    busy, start = _busy_seconds(), time.perf_counter()
+    proc = subprocess.Popen(
+        command, cwd=workflow, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True
+    )
+    assert proc.stderr is not None
+    errors = proc.stderr.read()
+    _, status, usage = os.wait4(proc.pid, 0)
+    proc.returncode = os.waitstatus_to_exitcode(status)
+    wall = time.perf_counter() - start
+    if proc.returncode != 0:
+        raise RuntimeError(f"snakemake -n of {trials} trials failed: {errors.strip()[-500:]}")
+    cpu = usage.ru_utime + usage.ru_stime
+    others = max(0.0, _busy_seconds() - busy - cpu)
+    return {
+        "trials": trials,
+        "wall_s": round(wall, 2),
+        "cpu_s": round(cpu, 2),
+        "peak_mib": round(usage.ru_maxrss / 1024),
+        "other_cpu_share": round(others / (wall * (os.cpu_count() or 1)), 2),
+    }
+
+
+def run(repo: Path, out: Path, sizes: Sequence[int] = SIZES) -> pd.DataFrame:
+    """Plan each size once, smallest first, on a copy of ``repo``'s workflow; write the
+    table (``out``, Markdown) and its CSV beside it, and return the table."""
+    rows = []
+    with tempfile.TemporaryDirectory(prefix="gpal-dag-") as folder:
+        workflow = Path(folder)
+        shutil.copy2(repo / "Snakefile", workflow / "Snakefile")
+        shutil.copytree(repo / "workflow", workflow / "workflow")
+        for trials in sorted(sizes):
+            rows.append(plan_once(workflow, trials))
+    table = pd.DataFrame(rows)
+    machine = f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores"
+    text = (
+        "# Planning time of a study: `snakemake -n --quiet`, N trials\n\n"
+        f"{machine}; `other_cpu_share`: the other processes' share of the cores meanwhile "
+        "(the wall time is an upper bound when it is high).\n\n"
+        + markdown_table(table, compact=True)
+        + "\n"
+    )
+    write_texts({out: text, out.with_suffix(".csv"): table.to_csv(index=False)})
+    return table
