@@ -103,6 +103,15 @@ def small_database(
 
 
 @pytest.fixture(scope="session")
+def parabola_database(tmp_path_factory: pytest.TempPathFactory, make_surface) -> Path:
+    """A database of two short gpal trials on a small noiseless ``parabola`` (a surface
+    of the paper, so `gpal report` checks claims on it)."""
+    configs = [TrialConfig("parabola", "gpal", "1", seed=k, n0=3, fit=CHEAP_FIT) for k in (0, 1)]
+    surface = make_surface(5, noise="none", name="parabola")
+    return small_database(tmp_path_factory.mktemp("parabola_db"), surface, configs)[0]
+
+
+@pytest.fixture(scope="session")
 def tiny_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """One complete `snakemake -j2` run of the tiny config, shared by every pipeline test
     module (test_pipeline, test_interruption, test_determinism, ...) and built once per

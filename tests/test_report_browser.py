@@ -5,7 +5,8 @@ The page must load and open on the run's facts (fit mode, trial count, commit, d
 the browser console must hold no error (level SEVERE: a script error, a resource that
 failed to load), and the reproduction report must be reachable through the report's own
 menu (Reproduction > Other > the eye button of the run's ``reproduction.html``) and show
-the claim table, row for row as in ``results/reproduction.csv``, with its figures drawn.
+the claim table, row for row as in ``results/reproduction.csv`` (its evidence shortened
+as the page shows it), with its figures drawn.
 
 The report is the tiny run's (``tiny_run``), built here into a temporary folder. With
 ``GPAL_REPORT_HTML=results/report.html`` the same checks run on a report built
@@ -36,6 +37,8 @@ from selenium.webdriver.remote.webdriver import WebDriver
 from selenium.webdriver.support import expected_conditions as ec
 from selenium.webdriver.support.ui import WebDriverWait
 from workflow_runs import TINY_RESULTS, snakemake
+
+from gpal.report import short_evidence
 
 pytestmark = pytest.mark.pipeline
 
@@ -151,6 +154,7 @@ def test_report_opens_on_the_run_facts(visit: Visit, report: tuple[Path, Path]) 
 
 def test_report_shows_the_reproduction_table(visit: Visit, report: tuple[Path, Path]) -> None:
     claims = pd.read_csv(report[1] / "reproduction.csv", dtype=str, keep_default_na=False)
+    claims["evidence"] = claims.evidence.map(short_evidence)  # the page shortens it
     expected = [[words(value) for value in row] for row in claims[CLAIM_COLUMNS].values]
     assert visit.rows == expected
     assert visit.hidden_rows == 0

@@ -17,10 +17,7 @@ import sys
 from pathlib import Path
 
 import pytest
-from conftest import CHEAP_FIT, small_database
 from workflow_runs import gpal_in_process
-
-from gpal.simulate import TrialConfig
 
 #: What each output holds before the interrupted run: none of it is a report.
 PREVIOUS = "the previous report's file\n"
@@ -40,15 +37,6 @@ def paused(self, *args, **kwargs):
 pathlib.Path.write_text = paused
 main(sys.argv[1:])
 """
-
-
-@pytest.fixture(scope="module")
-def database(tmp_path_factory: pytest.TempPathFactory, make_surface) -> Path:
-    """Two short gpal trials on a small noiseless parabola (so claims are checked)."""
-    configs = [TrialConfig("parabola", "gpal", "1", seed=k, n0=3, fit=CHEAP_FIT) for k in (0, 1)]
-    surface = make_surface(5, noise="none", name="parabola")
-    database, _ = small_database(tmp_path_factory.mktemp("report_db"), surface, configs)
-    return database
 
 
 def _report_args(database: Path, folder: Path) -> list[str]:
@@ -74,7 +62,7 @@ def _contents(folder: Path) -> dict[str, str]:
 
 
 def test_an_interrupted_report_keeps_the_previous_set_whole(
-    database: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+    parabola_database: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     folder = tmp_path / "results"
     before = _previous_report(folder)
@@ -88,7 +76,7 @@ def test_an_interrupted_report_keeps_the_previous_set_whole(
 
     monkeypatch.setattr(pathlib.Path, "write_text", interrupted)
     try:
-        result = gpal_in_process(*_report_args(database, folder), cwd=tmp_path)
+        result = gpal_in_process(*_report_args(parabola_database, folder), cwd=tmp_path)
     except KeyboardInterrupt:
         pytest.fail("KeyboardInterrupt escaped `gpal report`: a traceback, not one line")
     finally:
@@ -102,10 +90,12 @@ def test_an_interrupted_report_keeps_the_previous_set_whole(
     assert _contents(folder) == before
 
 
-def test_an_uninterrupted_report_replaces_the_whole_set(database: Path, tmp_path: Path) -> None:
+def test_an_uninterrupted_report_replaces_the_whole_set(
+    parabola_database: Path, tmp_path: Path
+) -> None:
     folder = tmp_path / "results"
     _previous_report(folder)
-    result = gpal_in_process(*_report_args(database, folder), cwd=tmp_path)
+    result = gpal_in_process(*_report_args(parabola_database, folder), cwd=tmp_path)
     assert result.returncode == 0, result.stderr
     written = _contents(folder)
     assert set(written) == set(OUTPUTS)
@@ -114,11 +104,11 @@ def test_an_uninterrupted_report_replaces_the_whole_set(database: Path, tmp_path
 
 @pytest.mark.parametrize("stop", [signal.SIGINT, signal.SIGTERM], ids=lambda s: s.name)
 def test_a_signal_during_the_report_is_one_line_and_keeps_the_previous_set(
-    stop: signal.Signals, database: Path, tmp_path: Path
+    stop: signal.Signals, parabola_database: Path, tmp_path: Path
 ) -> None:
     folder = tmp_path / "results"
     before = _previous_report(folder)
-    command = [sys.executable, "-c", PAUSED_REPORT, *_report_args(database, folder)]
+    command = [sys.executable, "-c", PAUSED_REPORT, *_report_args(parabola_database, folder)]
     proc = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     assert proc.stdout is not None
     assert proc.stdout.readline() == "between two writes\n"

@@ -10,6 +10,7 @@ same way to every claim; a claim not reproduced gets a measured cause (:mod:`gpa
 from __future__ import annotations
 
 import json
+import textwrap
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -130,6 +131,24 @@ REFERENCE_TEXT = (
 )
 
 
+#: Characters of a claim's evidence the report's tables show (its CSV holds all of it).
+EVIDENCE_CHARS = 100
+
+
+def short_evidence(evidence: str) -> str:
+    """The evidence as a table of the page shows it: its first :data:`EVIDENCE_CHARS`
+    characters, cut at a word and marked with " …" when cut."""
+    return textwrap.shorten(evidence, EVIDENCE_CHARS, placeholder=" …") if evidence else ""
+
+
+def evidence_text(table: str) -> str:
+    """The page's note that the evidence is shortened, naming the CSV that holds it."""
+    return (
+        f"Column *evidence* shows the first {EVIDENCE_CHARS} characters of what was "
+        f"computed; `{table}` holds it in full."
+    )
+
+
 def write_report(
     database: Path,
     out_md: Path,
@@ -195,11 +214,13 @@ def write_report(
         Part("ul", lines),
         Part("p", CONVERGED_TEXT),
         Part("p", CAUSE_TEXT),
+        Part("p", evidence_text(Path(out_csv).name)),
     ]
     if reference is not None:
         parts.append(Part("p", REFERENCE_TEXT))
     for surface, title in SURFACE_TITLES.items():
         section = claims[claims.surface == surface].drop(columns="surface")
+        section = section.assign(evidence=section.evidence.map(short_evidence))
         if section.empty:
             continue
         parts += [Part("h2", title), Part("table", section)]
