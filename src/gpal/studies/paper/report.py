@@ -11,6 +11,7 @@ gets a measured cause (:mod:`gpal.studies.causes`).
 from __future__ import annotations
 
 import json
+import textwrap
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -18,7 +19,7 @@ import pandas as pd
 
 from gpal.database.read import connect_read_only
 from gpal.figures.formats import DEFAULT_FORMAT
-from gpal.files import write_csv, write_text
+from gpal.files import write_texts
 from gpal.reference.compare import comparison_parts, side_by_side, speed_parts
 from gpal.reference.speed import cpu_per_sample, speed_table
 from gpal.studies.causes import CAUSES, REFERENCE_CAUSES
@@ -132,6 +133,24 @@ REFERENCE_TEXT = (
 )
 
 
+#: Characters of a claim's evidence the report's tables show (its CSV holds all of it).
+EVIDENCE_CHARS = 100
+
+
+def short_evidence(evidence: str) -> str:
+    """The evidence as a table of the page shows it: its first :data:`EVIDENCE_CHARS`
+    characters, cut at a word and marked with " …" when cut."""
+    return textwrap.shorten(evidence, EVIDENCE_CHARS, placeholder=" …") if evidence else ""
+
+
+def evidence_text(table: str) -> str:
+    """The page's note that the evidence is shortened, naming the CSV that holds it."""
+    return (
+        f"Column *evidence* shows the first {EVIDENCE_CHARS} characters of what was "
+        f"computed; `{table}` holds it in full."
+    )
+
+
 def write_report(
     database: Path,
     out_md: Path,
@@ -153,7 +172,9 @@ def write_report(
     per sample of both; with ``choices`` (the database of gpal's run with the scripts'
     choices) a claim only the scripts reproduce is re-checked with them. ``figures`` shows
     each surface's learning curves, read from ``figures/`` beside ``out_md`` in format
-    ``figure_format`` (:data:`gpal.figures.formats.FIGURE_FORMATS`)."""
+    ``figure_format`` (:data:`gpal.figures.formats.FIGURE_FORMATS`). The outputs
+    are written as one set (:func:`gpal.files.write_texts`): an interrupted report leaves
+    the previous one whole, never a page newer than its table."""
 
     with connect_read_only(database) as con:
         results = seed_results(con, label)
@@ -197,11 +218,13 @@ def write_report(
         Part("ul", lines),
         Part("p", CONVERGED_TEXT),
         Part("p", CAUSE_TEXT),
+        Part("p", evidence_text(Path(out_csv).name)),
     ]
     if reference is not None:
         parts.append(Part("p", REFERENCE_TEXT))
     for surface, title in SURFACE_TITLES.items():
         section = claims[claims.surface == surface].drop(columns="surface")
+        section = section.assign(evidence=section.evidence.map(short_evidence))
         if section.empty:
             continue
         parts += [Part("h2", title), Part("table", section)]
@@ -218,10 +241,13 @@ def write_report(
         ),
         Part("table", loo),
     ]
-    write_text(out_md, markdown(parts))
+    outputs = {
+        out_md: markdown(parts),
+        out_csv: claims.to_csv(index=False),
+        out_headline: "\n".join(lines) + "\n",
+    }
     if out_html is not None:
-        write_text(out_html, render_html(parts, "Reproduction report", Path(out_md).parent))
+        outputs[out_html] = render_html(parts, "Reproduction report", Path(out_md).parent)
     if out_facts is not None:
-        write_text(out_facts, json.dumps(facts, indent=2, sort_keys=True) + "\n")
-    write_csv(claims, out_csv)
-    write_text(out_headline, "\n".join(lines) + "\n")
+        outputs[out_facts] = json.dumps(facts, indent=2, sort_keys=True) + "\n"
+    write_texts(outputs)
