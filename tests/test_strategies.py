@@ -9,8 +9,10 @@ x2 at i1 = 0, h, 2h, ..., alternating direction from (x1 min, x2 min)).
 
 from __future__ import annotations
 
+import json
 import math
 import re
+import subprocess
 import time
 from collections.abc import Callable, Iterator
 from dataclasses import replace
@@ -19,11 +21,12 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
+from workflow_runs import gpal_in_process, run_gpal
 
 from gpal.gp.schedule import FitSettings
 from gpal.grid import Grid
 from gpal.simulate import TrialConfig, run_trial
-from gpal.storage import write_trace
+from gpal.storage import write_surface, write_trace
 from gpal.strategies import (
     REGISTRY,
     StepView,
@@ -795,66 +798,174 @@ class Slow(Faulty):
 class NanScores(JumpToTarget):
     def score(self, view: StepView, cells):
         return np.full(cells.size, np.nan)
+
+
+@register("faulty_score_raises", horizons=("1",))
+class ScoreRaises(JumpToTarget):
+    def score(self, view: StepView, cells):
+        return view.mean[cells] * self.weights[cells]  # never set: AttributeError
+
+
+@register("slow_start", horizons=("1",))
+class SlowStart(Faulty):
+    def next_cell(self, view: StepView):
+        if not view.visited.any():
+            time.sleep(0.5)  # its first decision only: longer than a small limit
+        free = np.flatnonzero(~view.visited)
+        return int(free[0]) if free.size else None
 """
 
 
-@pytest.mark.parametrize(
-    ("strategy", "message"),
-    [
-        ("faulty_raises", r"raised KeyError: 'no such cell' at step 3, line 20 of .*faulty\.py"),
-        ("faulty_visited", r"at step 1 returned cell 0, which is visited"),
-        ("faulty_outside", r"at step 0 returned cell 49, outside the grid's cells 0\.\.48"),
-        ("faulty_negative", r"at step 0 returned cell -1, outside the grid's cells"),
-        ("faulty_float", r"at step 0 returned 3\.0 \(float\), not a cell index"),
-        ("faulty_nan_scores", r"raised StrategyError: score returned NaN for \d+ of \d+ cells"),
-    ],
-)
-def test_a_plugin_that_breaks_the_rules_is_named_in_one_line(
-    tmp_path: Path, make_surface: Callable[..., Surface], cheap_fit: FitSettings,
-    strategy: str, message: str,
-) -> None:  # fmt: skip
-    """An exception in a plugin's next_cell, or a choice that is no unvisited cell of the
-    grid, stops the trial with one line naming the strategy, its file, the step and the
-    value (negative cells would otherwise wrap around)."""
-    from gpal.simulate import StrategyFaultError
+#: Each rule-breaking strategy of :data:`FAULTY_PLUGIN` and what its one line says, in
+#: the trial of the tests below (the 7 x 7 surface, seed 1, n0 5, the cheap fit).
+FAULTS = {
+    "faulty_raises": r"raised KeyError: 'no such cell' at step 3, line 20 of .*faulty\.py",
+    "faulty_score_raises": (
+        r"raised AttributeError: 'ScoreRaises' object has no attribute 'weights' at step 5, "
+        r"line 67 of .*faulty\.py"
+    ),
+    "faulty_visited": r"at step 1 returned cell 0, which is visited",
+    "faulty_outside": r"at step 0 returned cell 49, outside the grid's cells 0\.\.48",
+    "faulty_negative": r"at step 0 returned cell -1, outside the grid's cells",
+    "faulty_float": r"at step 0 returned 3\.0 \(float\), not a cell index",
+    "faulty_nan_scores": r"raised StrategyError: score returned NaN for \d+ of \d+ cells",
+}
+
+
+@pytest.fixture
+def faulty_plugin(tmp_path: Path) -> Iterator[Path]:
+    """:data:`FAULTY_PLUGIN` as ``tmp_path/faulty.py``; whatever loads it (the test, or
+    `gpal trial --plugin` in this process) is unloaded afterwards."""
+    from gpal.strategies.plugins import unload_plugin
 
     path = tmp_path / "faulty.py"
     path.write_text(FAULTY_PLUGIN)
-    before = set(REGISTRY)
     try:
-        load_plugin(path)
-        config = TrialConfig("tiny", strategy, "1", seed=1, n0=5, fit=cheap_fit)
-        with pytest.raises(StrategyFaultError, match=message) as failure:
-            run_trial(make_surface(7), config)
-        assert "\n" not in str(failure.value) and f"plugin file {path}" in str(failure.value)
+        yield path
     finally:
-        for name in set(REGISTRY) - before:
-            del REGISTRY[name]
+        unload_plugin(path)
+
+
+@pytest.mark.parametrize(("strategy", "message"), FAULTS.items())
+def test_a_plugin_that_breaks_the_rules_is_named_in_one_line(
+    faulty_plugin: Path, make_surface: Callable[..., Surface], cheap_fit: FitSettings,
+    strategy: str, message: str,
+) -> None:  # fmt: skip
+    """An exception in a plugin's next_cell or score, or a choice that is no unvisited
+    cell of the grid, stops the trial with one line naming the strategy, its file, the
+    step and the value (negative cells would otherwise wrap around)."""
+    from gpal.simulate import StrategyFaultError
+
+    load_plugin(faulty_plugin)
+    config = TrialConfig("tiny", strategy, "1", seed=1, n0=5, fit=cheap_fit)
+    with pytest.raises(StrategyFaultError, match=message) as failure:
+        run_trial(make_surface(7), config)
+    assert "\n" not in str(failure.value) and f"plugin file {faulty_plugin}" in str(failure.value)
 
 
 def test_a_plugin_that_never_chooses_is_stopped_by_the_step_time_limit(
-    tmp_path: Path, make_surface: Callable[..., Surface], cheap_fit: FitSettings
+    faulty_plugin: Path, make_surface: Callable[..., Surface], cheap_fit: FitSettings
 ) -> None:
     """A plugin whose next_cell never returns (and catches every Exception) is stopped
     after ``step_seconds`` with one line naming it, the step and the limit."""
     from gpal.simulate import StrategyFaultError
 
-    path = tmp_path / "faulty.py"
-    path.write_text(FAULTY_PLUGIN)
-    before = set(REGISTRY)
-    try:
-        load_plugin(path)
-        config = TrialConfig("tiny", "faulty_slow", "1", seed=1, n0=5, fit=cheap_fit)
-        started = time.monotonic()
-        with pytest.raises(StrategyFaultError) as failure:
-            run_trial(make_surface(7), config, step_seconds=0.3)
-        assert time.monotonic() - started < 10
-        message = str(failure.value)
-        assert "\n" not in message and f"plugin file {path}" in message
-        assert "took more than 0.3 s to choose a cell at step 0" in message
-    finally:
-        for name in set(REGISTRY) - before:
-            del REGISTRY[name]
+    load_plugin(faulty_plugin)
+    config = TrialConfig("tiny", "faulty_slow", "1", seed=1, n0=5, fit=cheap_fit)
+    started = time.monotonic()
+    with pytest.raises(StrategyFaultError) as failure:
+        run_trial(make_surface(7), config, step_seconds=0.3)
+    assert time.monotonic() - started < 10
+    message = str(failure.value)
+    assert "\n" not in message and f"plugin file {faulty_plugin}" in message
+    assert "took more than 0.3 s to choose a cell at step 0" in message
+
+
+#: Where the `gpal trial` runs of the faulty plugin write, relative to its folder: below
+#: ``results/``, which the runs find empty.
+TRIAL_OUT = Path("results") / "traces" / "trace.parquet"
+#: A progress line of `gpal trial` (one per tenth of the budget), which may come before
+#: its error line.
+PROGRESS_LINE = re.compile(r"\S+: \d+/\d+ samples \(\d+%\), [0-9.]+ s(, fit mode \w+)?")
+
+#: How a test runs `gpal`: :func:`gpal_in_process` or :func:`run_gpal`, and what the
+#: :func:`faulty_trial` fixture gives.
+Runner = Callable[..., subprocess.CompletedProcess[str]]
+
+
+@pytest.fixture
+def faulty_trial(
+    faulty_plugin: Path, make_surface: Callable[..., Surface], cheap_fit: FitSettings
+) -> Runner:
+    """``faulty_trial(strategy, *flags, runner=gpal_in_process)``: `gpal trial --plugin`
+    of a strategy of the faulty plugin, the trial of the tests above from a surface file,
+    in the plugin's folder, writing :data:`TRIAL_OUT`; ``runner`` is
+    :func:`gpal_in_process` or :func:`run_gpal` (the real command)."""
+    folder = faulty_plugin.parent
+    write_surface(make_surface(7), folder / "tiny.parquet")
+    (folder / "results").mkdir()
+    fit = {"mode": cheap_fit.mode, "iterations": cheap_fit.iterations}
+
+    def run(strategy: str, *flags: str, runner: Runner = gpal_in_process):
+        return runner(
+            "trial", "--plugin", str(faulty_plugin),
+            "--surface", "tiny", "--surface-file", str(folder / "tiny.parquet"),
+            "--strategy", strategy, "--horizon", "1", "--seed", "1",
+            "--settings-json", json.dumps({"n0": 5, "fit": fit}),
+            *flags, "--out", str(TRIAL_OUT), cwd=folder,
+        )  # fmt: skip
+
+    return run
+
+
+@pytest.mark.parametrize(
+    ("strategy", "flags", "message", "runner"),
+    [
+        *(
+            pytest.param(name, (), message, gpal_in_process, id=name)
+            for name, message in FAULTS.items()
+            if name != "faulty_negative"
+        ),
+        pytest.param(
+            "faulty_negative", (), FAULTS["faulty_negative"], run_gpal, id="faulty_negative-command"
+        ),
+        pytest.param(
+            "slow_start",
+            ("--step-seconds", "0.2"),
+            r"took more than 0\.2 s to choose a cell at step 0: fix",
+            gpal_in_process,
+            id="slow_start-step-seconds",
+        ),
+    ],
+)
+def test_gpal_trial_of_a_faulty_plugin_exits_2_with_one_line_and_writes_nothing(
+    faulty_trial: Runner, faulty_plugin: Path,
+    strategy: str, flags: tuple[str, ...], message: str, runner: Runner,
+) -> None:  # fmt: skip
+    """Through `gpal trial` (in this process, and once as the real command): exit status
+    2, one error line naming the strategy, its plugin file, the step and the value (after
+    any progress lines, without a traceback), and nothing under ``results/``: no trace,
+    no temporary file, not even the trace's folder. A plugin slower than
+    ``--step-seconds`` is stopped the same way."""
+    result = faulty_trial(strategy, *flags, runner=runner)
+    assert result.returncode == 2, result.stderr
+    assert "Traceback" not in result.stderr
+    errors = [line for line in result.stderr.splitlines() if not PROGRESS_LINE.fullmatch(line)]
+    assert len(errors) == 1, result.stderr
+    named = rf"gpal: error: strategy {strategy} \(plugin file {re.escape(str(faulty_plugin))}\) "
+    assert re.match(named, errors[0]) and re.search(message, errors[0]), errors[0]
+    assert list((faulty_plugin.parent / "results").iterdir()) == []
+
+
+def test_gpal_trial_step_seconds_0_lifts_the_limit(
+    faulty_trial: Runner, faulty_plugin: Path
+) -> None:
+    """The plugin that `--step-seconds 0.2` stops (half a second on its first decision)
+    runs its whole trial with `--step-seconds 0`, no limit."""
+    result = faulty_trial("slow_start", "--step-seconds", "0")
+    assert result.returncode == 0, result.stderr
+    trace = pd.read_parquet(faulty_plugin.parent / TRIAL_OUT)
+    assert trace.cell.tolist() == list(range(25))  # the budget: half of the 49 cells
 
 
 # --- the workflow's own plugin files ---------------------------------------------------
