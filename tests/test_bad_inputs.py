@@ -374,6 +374,22 @@ CASES: dict[str, Case] = {
         _trial("--settings-json", '{"n0": 50, "budget_fraction": 0.1}'),
         ("n0 = 50 is not below the budget of 45 samples on parabola", "lower n0"),
     ),
+    "plugin step limit not a number": Case(
+        _trial("--step-seconds", "nan"),
+        ("--step-seconds nan is not a number of seconds in [0, 86400]", "or 0 for no limit"),
+    ),
+    "plugin step limit infinite": Case(
+        _trial("--step-seconds", "inf"),
+        ("--step-seconds inf is not a number of seconds in [0, 86400]", "or 0 for no limit"),
+    ),
+    "plugin step limit beyond a day": Case(
+        _trial("--step-seconds", "1e10"),
+        ("--step-seconds 1e+10 is not a number of seconds in [0, 86400]", "or 0 for no limit"),
+    ),
+    "plugin step limit negative": Case(
+        _trial("--step-seconds=-1"),
+        ("--step-seconds -1 is not a number of seconds in [0, 86400]", "or 0 for no limit"),
+    ),
     # unwritable outputs
     "trial --out below a regular file": Case(
         _trial(below_a_file=True),

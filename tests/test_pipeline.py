@@ -181,11 +181,17 @@ use rule trial_template as trial_toy with:
 """
 
 
+def add_toy(workdir: Path, policy: str = TOY_POLICY) -> None:
+    """The toy strategy's policy file and rule file in a workflow copy (README 'Adding a
+    strategy'), the config line left to the test."""
+    (workdir / "workflow" / "strategies").mkdir()
+    (workdir / "workflow" / "strategies" / "toy.py").write_text(policy)
+    (workdir / "workflow" / "rules" / "strategies" / "toy.smk").write_text(TOY_RULE)
+
+
 def test_new_strategy_is_one_rule_file_policy_and_config_line(tmp_path):
     workdir = copy_workflow(tmp_path)
-    (workdir / "workflow" / "strategies").mkdir()
-    (workdir / "workflow" / "strategies" / "toy.py").write_text(TOY_POLICY)
-    (workdir / "workflow" / "rules" / "strategies" / "toy.smk").write_text(TOY_RULE)
+    add_toy(workdir)
     config = workdir / "workflow" / "config.yaml"
     text = config.read_text().replace(
         "strategies:\n", 'strategies:\n  toy: {horizons: ["2"], seeds: 2}\n', 1
@@ -209,3 +215,57 @@ def test_new_strategy_is_one_rule_file_policy_and_config_line(tmp_path):
     summary = query(workdir, "SELECT * FROM summary WHERE strategy = 'toy'")
     assert summary.trials.tolist() == [2]
     assert (workdir / TINY_RESULTS / "figures" / "lunar_3km_toy_example.png").exists()
+
+
+#: A toy policy slow to start: half a second at its first decision, then the lowest
+#: unvisited cell.
+SLOW_TOY_POLICY = """
+import time
+
+import numpy as np
+
+from gpal.strategies import StepView, register
+
+
+@register("toy", horizons=("2",))
+class SlowStart:
+    science_driven = False
+
+    def __init__(self, grid, horizon):
+        pass
+
+    def next_cell(self, view: StepView) -> int | None:
+        if not view.visited.any():
+            time.sleep(0.5)
+        free = np.flatnonzero(~view.visited)
+        return int(free[0]) if free.size else None
+"""
+
+
+def test_the_configured_plugin_step_limit_reaches_the_trial(tmp_path: Path) -> None:
+    """Config `plugin_step_seconds` is the limit of a plugin strategy's trials: 0.2 s stops
+    the toy that takes half a second at its first decision, with the one line in the
+    trial's log and no trace; a limit beyond a day is refused before any job, in one
+    line. (`gpal trial --step-seconds 0` letting the same toy run: tests/test_strategies.py.)"""
+    workdir = copy_workflow(tmp_path)
+    add_toy(workdir, SLOW_TOY_POLICY)
+    toy = 'strategies:\n  toy: {horizons: ["2"], seeds: 1}\n'
+    (workdir / "limit.yaml").write_text(f"plugin_step_seconds: 0.2\n{toy}")
+    trace = f"{TINY_RESULTS}/traces/surface=parabola_noisy/strategy=toy/horizon=2/seed=0.parquet"
+    args = ("-j1", trace, "--configfile", TINY)
+    run = snakemake(workdir, *args, "limit.yaml", configfile=None, check=False)
+    assert run.returncode != 0 and not (workdir / trace).exists(), run.stderr[-2000:]
+    log = workdir / TINY_RESULTS / "logs" / "trial_toy" / "parabola_noisy_h2_s0.log"
+    assert log.read_text().splitlines() == [
+        "gpal: error: strategy toy (plugin file workflow/strategies/toy.py) took more than "
+        "0.2 s to choose a cell at step 0: fix the strategy (or raise plugin_step_seconds)"
+    ]
+    (workdir / "too_long.yaml").write_text(f"plugin_step_seconds: 100000\n{toy}")
+    refused = snakemake(
+        workdir, "-n", "--configfile", TINY, "too_long.yaml", configfile=None, check=False
+    )
+    assert refused.returncode != 0
+    assert [line for line in refused.stderr.splitlines() if line.strip()] == [
+        "config: plugin_step_seconds 100000 is not a number of seconds in [0, 86400]: give "
+        "e.g. 60, or 0 for no limit"
+    ]

@@ -881,6 +881,22 @@ def test_a_plugin_that_never_chooses_is_stopped_by_the_step_time_limit(
     assert "took more than 0.3 s to choose a cell at step 0" in message
 
 
+@pytest.mark.parametrize("seconds", [math.nan, math.inf, 1e10, -1.0])
+def test_a_step_limit_outside_0_to_a_day_is_refused_before_the_trial(
+    faulty_plugin: Path, make_surface: Callable[..., Surface], cheap_fit: FitSettings,
+    seconds: float,
+) -> None:  # fmt: skip
+    """A limit that is no number of seconds in [0, a day] is one line naming it, before
+    the trial: not a fault blamed on the plugin once its step starts (NaN, infinity, a
+    limit beyond what the timer holds), nor no limit at all (a negative one)."""
+    load_plugin(faulty_plugin)
+    config = TrialConfig("tiny", "slow_start", "1", seed=1, n0=5, fit=cheap_fit)
+    value = re.escape(f"{seconds:g}")
+    message = rf"^step_seconds {value} is not a number of seconds in \[0, 86400\]: give e\.g\. 60"
+    with pytest.raises(StrategyError, match=message + ", or 0 for no limit$"):
+        run_trial(make_surface(7), config, step_seconds=seconds)
+
+
 #: Where the `gpal trial` runs of the faulty plugin write, relative to its folder: below
 #: ``results/``, which the runs find empty.
 TRIAL_OUT = Path("results") / "traces" / "trace.parquet"

@@ -8,7 +8,7 @@ properties:
   plugin_step_seconds:
     type: number
     minimum: 0
-    description: "seconds a plugin strategy may take to choose a cell (default gpal.strategies.plugins.STEP_SECONDS; 0: no limit)"
+    description: "seconds a plugin strategy may take to choose a cell (default gpal.strategies.plugins.STEP_SECONDS; 0: no limit; at most MAX_STEP_SECONDS there, checked where a rule names a plugin)"
   results_dir:
     type: string
     description: folder (relative to the repository) of every rule's outputs and logs

@@ -34,7 +34,7 @@ from gpal.settings import sample_budget, walk_problem
 from gpal.signals import SignalTracker
 from gpal.stopping import TruthFreeTrace, make_rule
 from gpal.strategies import StepView, Strategy, make_strategy, parse_horizon
-from gpal.strategies.plugins import STEP_SECONDS, plugin_file
+from gpal.strategies.plugins import STEP_SECONDS, check_step_seconds, plugin_file
 from gpal.surfaces import Surface
 
 Progress = Callable[[int, int], None]
@@ -343,6 +343,7 @@ def run_trial(
     compare other fits on the same data); it cannot change the trial. A plugin strategy
     may take ``step_seconds`` to choose each cell (:func:`decide`).
     """
+    check_step_seconds(step_seconds)
     if config.surface != surface.name:
         raise TrialConfigError(
             f"config is for surface {config.surface!r} but the surface is {surface.name!r}"

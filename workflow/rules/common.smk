@@ -396,14 +396,21 @@ def strategy_plugin(path):
     """The `plugin` param of a trial rule whose strategy is a plugin file (README 'Adding a
     strategy'): ``--plugin PATH``, and ``--step-seconds`` when the config sets
     `plugin_step_seconds`. The file is imported here as well, so that the config check
-    knows the strategy and its declared horizons before any job runs."""
+    knows the strategy and its declared horizons before any job runs, and the limit is
+    checked as `gpal trial` checks it (one line, then exit 1)."""
     from gpal.strategies import StrategyError, load_plugin
+    from gpal.strategies.plugins import check_step_seconds
 
     try:
         load_plugin(path)
     except StrategyError as err:
         raise SystemExit(str(err)) from None
     limit = config.get("plugin_step_seconds")
+    if limit is not None:
+        try:
+            check_step_seconds(limit, "plugin_step_seconds")
+        except StrategyError as err:
+            raise config_error(err) from None
     return f"--plugin {shlex.quote(path)}" + (f" --step-seconds {limit}" if limit is not None else "")
 
 

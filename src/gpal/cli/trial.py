@@ -121,10 +121,12 @@ def cmd_trial(args: argparse.Namespace) -> None:
     from gpal.gp.schedule import DEFAULT_MODE, FitSettings
     from gpal.settings import check_stopping_settings, check_trial_settings
     from gpal.simulate import TrialConfig, run_trial
+    from gpal.strategies.plugins import check_step_seconds
 
     torch.set_num_threads(1)  # one core per job; Snakemake runs jobs side by side
     from gpal.storage import write_trace
 
+    check_step_seconds(args.step_seconds, "--step-seconds")
     check_writable(Path(args.out))
     settings = _settings_from_json(args.settings_json)
     fit_settings = dict(settings.pop("fit", {}))  # type: ignore[call-overload]
@@ -235,7 +237,7 @@ def add_trial(sub: Subcommands) -> None:
     """`gpal trial`: one (surface, strategy, horizon, seed) trial."""
     from gpal.stopping import RULES
     from gpal.strategies import REGISTRY
-    from gpal.strategies.plugins import STEP_SECONDS
+    from gpal.strategies.plugins import MAX_STEP_SECONDS, STEP_SECONDS
 
     trial = sub.add_parser("trial", help="run one (surface, strategy, horizon, seed) trial")
     _add_surface_args(trial)
@@ -259,7 +261,7 @@ def add_trial(sub: Subcommands) -> None:
         type=float,
         default=STEP_SECONDS,
         help=f"seconds a plugin strategy may take to choose a cell (default {STEP_SECONDS:g}; "
-        "0: no limit)",
+        f"0: no limit; at most {MAX_STEP_SECONDS:g})",
     )
     trial.add_argument(
         "--shadow-every",

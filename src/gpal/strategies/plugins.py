@@ -8,6 +8,7 @@ strategy passes it (README "Adding a strategy").
 from __future__ import annotations
 
 import importlib.util
+import math
 from pathlib import Path
 
 from gpal.strategies.base import REGISTRY, StrategyError
@@ -15,12 +16,27 @@ from gpal.strategies.base import REGISTRY, StrategyError
 #: The seconds a plugin strategy may take to choose one cell (``gpal trial
 #: --step-seconds``, config ``plugin_step_seconds``; 0: no limit).
 STEP_SECONDS = 60.0
+#: The longest limit accepted: a day, far beyond any plugin's step and well inside what
+#: the interval timer that enforces it can hold.
+MAX_STEP_SECONDS = 86400.0
 
 #: Plugin files imported so far (resolved path -> the strategies each registered), so
 #: that naming a file twice in one process imports it once.
 _LOADED: dict[Path, tuple[str, ...]] = {}
 #: The file each plugin module was imported from, by module name.
 _FILES: dict[str, Path] = {}
+
+
+def check_step_seconds(seconds: float, name: str = "step_seconds") -> None:
+    """Refuse a per-step limit outside [0, :data:`MAX_STEP_SECONDS`] or not a number, in
+    one :class:`StrategyError` naming ``name`` (the flag or setting it came from): the
+    timer would fail on NaN or a huge limit inside the plugin's step, and so blame the
+    plugin, and would silently take a negative limit as none."""
+    if not (math.isfinite(seconds) and 0 <= seconds <= MAX_STEP_SECONDS):
+        raise StrategyError(
+            f"{name} {seconds:g} is not a number of seconds in [0, {MAX_STEP_SECONDS:g}]: "
+            f"give e.g. {STEP_SECONDS:g}, or 0 for no limit"
+        )
 
 
 def plugin_file(module: str) -> Path | None:
