@@ -78,8 +78,10 @@ def gpal_in_process(
     (``gpal.cli.main``, what the command calls): in ``cwd``, in environment ``env`` if
     given, output captured. The exit status is that of ``SystemExit`` (0 without one);
     an exception that escapes ``main`` is printed as a traceback with status 1, as the
-    interpreter would. For message and output checks; exit codes of the real command,
-    signals and plugins stay with :func:`run_gpal`.
+    interpreter would. For message, output and exit-status checks; a ``--plugin`` it
+    loads stays registered in this process until the test unloads it
+    (:func:`gpal.strategies.plugins.unload_plugin`); the real process's own exit
+    (signals that kill it, interpreter faults) stays with :func:`run_gpal`.
     """
     from gpal.cli import main
 
