@@ -45,6 +45,19 @@ def test_gpal_plot_writes_the_format_its_out_suffix_names(
     assert suffix != "svg" or b"<svg" in data[:1000]
 
 
+def test_a_png_figure_is_drawn_at_200_dpi(one_trial_database: Path, tmp_path: Path) -> None:
+    """Journals ask for 200 dpi or more of a raster figure: gpal's PNGs carry that."""
+    from PIL import Image
+
+    out = tmp_path / "surfaces.png"
+    done = gpal_in_process(
+        "plot", "surfaces", "--database", str(one_trial_database), "--out", str(out), cwd=tmp_path
+    )
+    assert done.returncode == 0, done.stderr
+    with Image.open(out) as image:
+        assert [round(value) for value in image.info["dpi"]] == [200, 200]
+
+
 @pytest.mark.parametrize("name", ["surfaces.gif", "surfaces.jpg", "surfaces"])
 def test_a_figure_suffix_gpal_does_not_write_is_one_line_before_the_database_is_read(
     tmp_path: Path, name: str

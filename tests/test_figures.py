@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
+import matplotlib.colors
 import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
-from gpal.figures.style import curves_by_config
+from gpal.figures.style import curves_by_config, strategy_colour
 from gpal.strategies import REGISTRY, declared_configs
 
 BUILT_IN = ("spiral", "boustrophedon", "gpal", "gpal_jump", "gpal_norm", "spiral_thinned")
@@ -98,6 +99,12 @@ def test_identical_runs_are_one_point_marked_as_such_in_the_box_plots(
         drawn = [line for line in ax.lines if line.get_marker() == "." and len(line.get_xdata())]
         points = {int(line.get_xdata()[0]): len(line.get_xdata()) for line in drawn}
         assert points == {labels.index("spiral 1") + 1: 1, labels.index("gpal 1") + 1: 2}
+    boxes = {  # each box in its strategy's colour, as the learning curves draw it
+        label.split()[0]: matplotlib.colors.to_rgb(patch.get_facecolor())
+        for label, patch in zip(labels, samples.patches, strict=True)
+    }
+    assert boxes == {s: matplotlib.colors.to_rgb(strategy_colour(s)) for s in ("gpal", "spiral")}
+    assert boxes["gpal"] != boxes["spiral"]
     plt.close("all")
 
 
