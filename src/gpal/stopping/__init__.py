@@ -9,10 +9,7 @@ from __future__ import annotations
 
 from gpal.discovery import import_modules
 from gpal.stopping.base import (
-    OTHER_COLUMNS,
     RULES,
-    SIGNAL_COLUMNS,
-    TRUTH_COLUMNS,
     RuleInfo,
     SignalMissingError,
     StoppingError,
@@ -25,6 +22,7 @@ from gpal.stopping.base import (
     register_rule,
     rule_info,
 )
+from gpal.traces.schema import OTHER_COLUMNS, SIGNAL_COLUMNS, TRUTH_COLUMNS
 
 #: Modules that are not rules: the rule machinery, and the evaluation of every rule on a
 #: run with its report and figures.

@@ -2,7 +2,7 @@
 
 A stopping rule tells a rover when to stop sampling, from what it has measured and what
 its model says, never from the truth: it receives a :class:`TruthFreeTrace`, which holds
-only the :data:`SIGNAL_COLUMNS` of a trace, and reading any other column raises
+only the :data:`~gpal.traces.schema.SIGNAL_COLUMNS` of a trace, and reading any other column raises
 :class:`TruthColumnError`. It answers with one flag per row, "stop here", computed from
 that row and the rows before it only (causal: a test checks every registered rule on
 prefixes), so the same rule can end a running trial and be evaluated on stored traces.
@@ -18,27 +18,7 @@ from typing import ClassVar, Protocol
 import numpy as np
 import pandas as pd
 
-#: Trace columns computed from the noiseless truth (or, for ``rmse_obs``, from the noisy
-#: field at cells the rover never visited): no rover has them.
-TRUTH_COLUMNS = ("y_true", "rmse_true", "rmse_obs", "rmse_local", "rmse_unvisited")
-
-#: Trace columns a stopping rule may read: where the rover went and what it measured,
-#: and what its model says (variances, leave-one-out error, hyperparameters, the
-#: truth-free signals of :mod:`gpal.trial.signals`, the predicted minimum's cell).
-SIGNAL_COLUMNS = (
-    "step", "cell", "x1", "x2", "y_obs", "distance", "distance_cum", "distance_3d_cum",
-    "var_mean", "var_max", "var_mean_local", "var_max_local", "loo_rmse",
-    "mean_change", "hp_change", "nlpd_ahead", "constant", "noise", "outputscale",
-    "lengthscale1", "lengthscale2", "nll", "jitter", "refit",
-    "pred_argmin_cell", "pred_argmin_x1", "pred_argmin_x2",
-)  # fmt: skip
-
-#: Trace columns that are neither: the trial's keys, the phase label, the stop reason
-#: (written after the rule has spoken) and timings (they differ between runs).
-OTHER_COLUMNS = (
-    "surface", "strategy", "horizon", "seed", "phase", "stop_reason",
-    "fit_seconds", "step_seconds",
-)  # fmt: skip
+from gpal.traces.schema import SIGNAL_COLUMNS, TRUTH_COLUMNS
 
 
 class StoppingError(ValueError):

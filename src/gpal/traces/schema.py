@@ -128,6 +128,27 @@ COLUMN_DOCS = {
 }
 
 
+#: Trace columns computed from the noiseless truth (or, for ``rmse_obs``, from the noisy
+#: field at cells the rover never visited): no rover has them.
+TRUTH_COLUMNS = ("y_true", "rmse_true", "rmse_obs", "rmse_local", "rmse_unvisited")
+
+#: Trace columns a stopping rule may read (:class:`gpal.stopping.TruthFreeTrace`): where
+#: the rover went and what it measured, and what its model says (variances, leave-one-out
+#: error, hyperparameters, the truth-free signals of :mod:`gpal.trial.signals`, the
+#: predicted minimum's cell).
+SIGNAL_COLUMNS = (
+    "step", "cell", "x1", "x2", "y_obs", "distance", "distance_cum", "distance_3d_cum",
+    "var_mean", "var_max", "var_mean_local", "var_max_local", "loo_rmse",
+    "mean_change", "hp_change", "nlpd_ahead", "constant", "noise", "outputscale",
+    "lengthscale1", "lengthscale2", "nll", "jitter", "refit",
+    "pred_argmin_cell", "pred_argmin_x1", "pred_argmin_x2",
+)  # fmt: skip
+
+#: Trace columns that are neither: the trial's keys, the phase label, the stop reason
+#: (written after the rule has spoken) and timings (they differ between runs).
+OTHER_COLUMNS = (*KEY_COLUMNS, "phase", "stop_reason", *TIMING_COLUMNS)
+
+
 def trace_column_lines() -> list[str]:
     """One line per trace column, in schema order: its name, type, whether it may be null,
     and what it holds; results/README.md's ``trace-columns`` block is these lines."""
