@@ -208,8 +208,9 @@ def build_database(
     out: Path,
     min_settled: int = MIN_SETTLED,
     expected: Mapping[str, Mapping[str, Mapping[str, object]]] | None = None,
-) -> None:
-    """Validate every trace, compute metrics, and write the database atomically to ``out``.
+) -> dict[str, int]:
+    """Validate every trace, compute metrics, and write the database atomically to ``out``;
+    return the rows of each of its tables.
 
     Each trace must pass the trace checks (:func:`gpal.trace_checks.trace_problem`, what
     `gpal check-traces` checks), its keys must match its path and appear once; with
@@ -269,7 +270,7 @@ def build_database(
         "final_predictions": pd.concat(finals, ignore_index=True) if finals else None,
         "build": build_row(),
     }
-    write_verified(tables, [Path(p) for p in trace_paths], out)
+    return write_verified(tables, [Path(p) for p in trace_paths], out)
 
 
 def check_truth(path: Path, trace: pd.DataFrame, surface: str, truth: np.ndarray) -> None:

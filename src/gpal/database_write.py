@@ -12,7 +12,10 @@ running sums the later ones share, then ``sql/summary.sql``, ``sql/compat.sql`` 
 
 The database is built in a temporary file, checkpointed, reopened and checked, and only
 then renamed, so a failed build (a full disk included) leaves the previous database as it
-was.
+was, and a reader of the previous one keeps reading it (the rename gives the name to the
+new file; an open connection keeps the old one). One build writes a database at a time,
+and it first removes the temporary files of a build killed before its cleanup
+(:func:`gpal.files.sole_writer`).
 """
 
 from __future__ import annotations
@@ -28,7 +31,7 @@ import pyarrow as pa
 
 from gpal.column_docs import describe
 from gpal.database_read import DatabaseError, database_error
-from gpal.files import commit, temporary_name, write_error
+from gpal.files import commit, sole_writer, temporary_name, write_error
 from gpal.horizons import HORIZON_TYPE, horizon_order
 from gpal.trace_schema import TRACE_SCHEMA
 
@@ -41,9 +44,11 @@ def sql(name: str) -> str:
     return resources.files("gpal").joinpath("sql", name).read_text()
 
 
-def write_verified(tables: dict[str, pd.DataFrame | None], traces: list[Path], out: Path) -> None:
+def write_verified(
+    tables: dict[str, pd.DataFrame | None], traces: list[Path], out: Path
+) -> dict[str, int]:
     """Write the tables to a new database beside ``out`` and rename it over ``out`` only
-    once it is known to be complete.
+    once it is known to be complete; return the rows of each of its tables.
 
     DuckDB writes the tables to its write-ahead log and folds that into the file at a
     checkpoint; the checkpoint it makes on closing fails without an error (on a full disk
@@ -89,33 +94,37 @@ def write_verified(tables: dict[str, pd.DataFrame | None], traces: list[Path], o
                 f"database {out}: the written file holds {written} rows per table, not "
                 f"{counts}; check the disk and rerun (the previous database is untouched)"
             )
+    return written
 
 
 @contextlib.contextmanager
 def database_file(out: Path) -> Iterator[Path]:
     """The temporary DuckDB file a new ``out`` is written to: yielded for the caller to
     write, checkpoint and check; renamed over ``out`` when the block ends without an
-    error, and removed, with its write-ahead log, whatever happens. A write-ahead log left
-    after the caller's checkpoint (DuckDB's silent failure on a full disk), or any DuckDB
-    or OS failure, is a one-line :class:`DatabaseError` and leaves ``out`` as it was."""
-    tmp = temporary_name(out, ".tmp")
-    tmp.unlink()  # DuckDB refuses an empty file; the unique name is what was wanted
-    wal = tmp.with_name(f"{tmp.name}.wal")
-    try:
-        yield tmp
-        if wal.exists():
-            raise DatabaseError(
-                f"database {out}: DuckDB left its write-ahead log after the checkpoint; "
-                "check the disk and rerun"
-            )
-        commit(tmp, out)
-    except duckdb.Error as err:
-        raise database_error(out, err) from None
-    except OSError as err:
-        raise write_error(out, err) from None
-    finally:
-        tmp.unlink(missing_ok=True)
-        wal.unlink(missing_ok=True)
+    error, and removed, with its write-ahead log, whatever happens short of ``kill -9``
+    (whose leftovers the next build removes: :func:`gpal.files.sole_writer`). A
+    write-ahead log left after the caller's checkpoint (DuckDB's silent failure on a full
+    disk), or any DuckDB or OS failure, is a one-line :class:`DatabaseError` and leaves
+    ``out`` as it was."""
+    with sole_writer(out, ".tmp"):
+        tmp = temporary_name(out, ".tmp")
+        tmp.unlink()  # DuckDB refuses an empty file; the unique name is what was wanted
+        wal = tmp.with_name(f"{tmp.name}.wal")
+        try:
+            yield tmp
+            if wal.exists():
+                raise DatabaseError(
+                    f"database {out}: DuckDB left its write-ahead log after the checkpoint; "
+                    "check the disk and rerun"
+                )
+            commit(tmp, out)
+        except duckdb.Error as err:
+            raise database_error(out, err) from None
+        except OSError as err:
+            raise write_error(out, err) from None
+        finally:
+            tmp.unlink(missing_ok=True)
+            wal.unlink(missing_ok=True)
 
 
 _ENUM_HORIZON = f"CAST(horizon AS {HORIZON_TYPE}) AS horizon"

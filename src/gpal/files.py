@@ -8,15 +8,22 @@ lets two writers of the same file run side by side without clobbering each other
 half-written file. On any failure the temporary file is removed and the previous
 destination stays exactly as it was; an operating-system error (a full disk, a
 read-only folder) becomes a one-line :class:`WriteError` naming the file and the fix.
+
+A writer that may be killed outright (``kill -9``, which no cleanup outlives) and whose
+temporary file is large (the results database) writes under :func:`sole_writer`: one
+writer of the file at a time, and what a killed writer left is removed when the next
+one starts.
 """
 
 from __future__ import annotations
 
 import errno
+import fcntl
 import os
+import re
 import tempfile
 from collections.abc import Iterator
-from contextlib import contextmanager
+from contextlib import contextmanager, suppress
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -65,6 +72,84 @@ def temporary_name(path: Path, suffix: str = ".tmp") -> Path:
         raise write_error(path, err) from None
     os.close(fd)
     return Path(tmp)
+
+
+#: The random part :func:`tempfile.mkstemp` puts between a temporary name's prefix and
+#: suffix (eight of these characters).
+MKSTEMP_RANDOM = "[a-z0-9_]{8}"
+
+
+def leftover_temporaries(path: Path, suffix: str = ".tmp") -> list[Path]:
+    """The files :func:`temporary_name` (``path``, ``suffix``) may have made beside
+    ``path``, and their companions (a name that goes on after the suffix, e.g. DuckDB's
+    ``.wal``): whatever a writer killed before its cleanup left behind."""
+    path = Path(path)
+    name = re.compile(
+        rf"\.{re.escape(path.name)}\.{MKSTEMP_RANDOM}{re.escape(suffix)}(\..+)?", re.ASCII
+    )
+    if not path.parent.is_dir():
+        return []
+    return sorted(p for p in path.parent.iterdir() if name.fullmatch(p.name))
+
+
+def lock_name(path: Path) -> Path:
+    """The hidden lock file of ``path``'s writer (:func:`sole_writer`)."""
+    path = Path(path)
+    return path.with_name(f".{path.name}.lock")
+
+
+def _locked(lock: Path) -> int:
+    """An open descriptor of ``lock`` holding its exclusive lock, or -1 if another process
+    holds it. Retried while the file locked is not the one under that name any more (its
+    holder removed it on finishing, after this process opened it)."""
+    while True:
+        fd = os.open(lock, os.O_RDWR | os.O_CREAT, 0o600)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            os.close(fd)
+            return -1
+        try:
+            if os.stat(lock).st_ino == os.fstat(fd).st_ino:
+                return fd
+        except FileNotFoundError:
+            pass
+        os.close(fd)
+
+
+@contextmanager
+def sole_writer(path: Path, suffix: str = ".tmp") -> Iterator[None]:
+    """Write ``path`` as its only writer: hold the lock :func:`lock_name` for the block,
+    and first remove the :func:`leftover_temporaries` of ``path`` (no live writer owns
+    one: it would hold the lock). Another process holding the lock is a one-line
+    :class:`WriteError` naming its PID, before anything is written; the lock file is
+    removed when the block ends (one a killed writer left is taken over)."""
+    path = Path(path)
+    lock = lock_name(path)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd = _locked(lock)
+    except OSError as err:
+        raise write_error(path, err) from None
+    if fd < 0:
+        holder = lock.read_text().strip() if lock.is_file() else "unknown"
+        raise WriteError(
+            f"{path} is being written by another process (PID {holder or 'unknown'}): let "
+            "it finish (or stop it), then rerun"
+        )
+    try:
+        with suppress(OSError):  # the PID is for the message only (a full disk may refuse it)
+            os.ftruncate(fd, 0)
+            os.write(fd, f"{os.getpid()}\n".encode())
+        try:
+            for leftover in leftover_temporaries(path, suffix):
+                leftover.unlink(missing_ok=True)
+        except OSError as err:
+            raise write_error(path, err) from None
+        yield
+    finally:
+        lock.unlink(missing_ok=True)
+        os.close(fd)
 
 
 def commit(tmp: Path, path: Path) -> None:

@@ -1,11 +1,16 @@
 """What every subcommand shares: the one-line parser, the one-line failure (exit
-status :data:`EXIT_USAGE`) and the early check that an output can be written."""
+status :data:`EXIT_USAGE`), the early check that an output can be written and the
+clean stop on SIGTERM or SIGINT."""
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import signal
 import sys
+from collections.abc import Iterator
 from pathlib import Path
+from types import FrameType
 from typing import NoReturn
 
 EXIT_USAGE = 2
@@ -51,3 +56,27 @@ def check_writable(path: Path) -> None:
             pass
     except OSError as err:
         fail(f"output folder {parent} is not writable ({err.strerror}): choose another --out")
+
+
+class StoppedError(ValueError):
+    """The command was stopped by a signal before it finished (:func:`stopping_cleanly`)."""
+
+
+@contextlib.contextmanager
+def stopping_cleanly(kept: str) -> Iterator[None]:
+    """Inside the block, SIGTERM and SIGINT raise :class:`StoppedError` (one line, with
+    ``kept``: what the command leaves in place), so that every ``finally`` on the way out
+    runs and the command's temporary files are removed: the default action of SIGTERM
+    (what Snakemake, Slurm and ``kill`` send) ends the process at once, leaving them
+    behind. The previous handlers are restored when the block ends."""
+
+    def stop(signum: int, frame: FrameType | None) -> NoReturn:
+        name = signal.Signals(signum).name
+        raise StoppedError(f"stopped by {name} before it finished ({kept}): rerun it")
+
+    previous = {sig: signal.signal(sig, stop) for sig in (signal.SIGTERM, signal.SIGINT)}
+    try:
+        yield
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)

@@ -7,17 +7,26 @@ import json
 import sys
 from pathlib import Path
 
-from gpal.cli.common import DEFAULT_DATABASE, Subcommands, check_writable, fail
+from gpal.cli.common import (
+    DEFAULT_DATABASE,
+    Subcommands,
+    check_writable,
+    fail,
+    stopping_cleanly,
+)
 
 
 def cmd_build_db(args: argparse.Namespace) -> None:
     from gpal.database import build_database
     from gpal.database_export import export_summary
+    from gpal.database_receipt import write_receipt
     from gpal.metrics import MIN_SETTLED
 
     check_writable(Path(args.out))
     if args.tables:
         check_writable(Path(args.tables) / "summary.csv")
+    if args.receipt:
+        check_writable(Path(args.receipt))
     expected = None
     if args.expect_settings:
         try:
@@ -34,11 +43,16 @@ def cmd_build_db(args: argparse.Namespace) -> None:
                 "settings object"
             )
     min_settled = MIN_SETTLED if args.min_settled is None else args.min_settled
-    build_database(args.traces, args.surfaces, Path(args.out), min_settled, expected)
-    print(f"database: {len(args.traces)} trials -> {args.out}", file=sys.stderr)
-    if args.tables:
-        for path in export_summary(Path(args.out), Path(args.tables)):
-            print(f"table: {path}", file=sys.stderr)
+    kept = f"{args.out} is a whole database, the previous one or the new one"
+    with stopping_cleanly(kept):
+        rows = build_database(args.traces, args.surfaces, Path(args.out), min_settled, expected)
+        print(f"database: {len(args.traces)} trials -> {args.out}", file=sys.stderr)
+        if args.tables:
+            for path in export_summary(Path(args.out), Path(args.tables)):
+                print(f"table: {path}", file=sys.stderr)
+        if args.receipt:
+            write_receipt(Path(args.receipt), Path(args.out), rows)
+            print(f"receipt: {args.receipt}", file=sys.stderr)
 
 
 def cmd_combine_db(args: argparse.Namespace) -> None:
@@ -98,6 +112,11 @@ def add_build_db(sub: Subcommands) -> None:
     db.add_argument("--surfaces", nargs="+", required=True, help="gridded surface files")
     db.add_argument("--out", required=True, help="database file, e.g. results/gpal.duckdb")
     db.add_argument("--tables", help="also export summary CSV/Markdown into this folder")
+    db.add_argument(
+        "--receipt",
+        help="once the database (and tables) are in place, write this JSON receipt of it "
+        "(SHA-256, size, rows per table): what the pipeline's later rules depend on",
+    )
     db.add_argument(
         "--min-settled", type=int, help="models inside the band (default: gpal.metrics.MIN_SETTLED)"
     )
