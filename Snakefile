@@ -50,6 +50,6 @@ rule all:
         # The traces are listed here too: a trace deleted after the database was built
         # (as check_traces tells the user to) is then re-made, and the database with it.
         traces=all_traces(),
-        database=DATABASE,
+        database=DATABASE_RECEIPT,
         figures=figure_files(),
         sections=section_files(),

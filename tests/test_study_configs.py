@@ -74,7 +74,7 @@ def test_every_rule_writes_into_the_configs_results_folder(
     targets = ["all", "fast_vs_paper", "animations"]
     out = snakemake(workdir, "-n", *targets, "--configfile", *configs, configfile=None)
     paths = planned_paths(out.stdout)
-    assert any(p.endswith(f"{results}/gpal.duckdb") for p in paths), out.stdout[-2000:]
+    assert any(p.endswith(f"{results}/gpal.duckdb.receipt.json") for p in paths), out.stdout[-2000:]
     assert len(paths) > 50 and outside(paths, results) == []
 
 

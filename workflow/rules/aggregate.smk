@@ -24,7 +24,10 @@ rule build_database:
         traces=all_traces(),
         surfaces=surface_files(),
     output:
-        database=DATABASE,
+        # the receipt, not the database: Snakemake deletes a job's outputs before it runs
+        # (and after it fails), and the last good database stays readable until
+        # `gpal build-db` has verified the next one and renamed it into place
+        receipt=DATABASE_RECEIPT,
         summary_csv=in_results("tables/summary.csv"),
         summary_md=in_results("tables/summary.md"),
         summary_html=report(
@@ -43,11 +46,12 @@ rule build_database:
         mem_mb=2000,
         runtime=20,
     params:
+        database=database_of("receipt"),
         min_settled=config["metrics"]["min_settled"],
         expected=expected_settings(),
         tables=folder_of("summary_csv"),
     shell:
         "gpal build-db --traces {input.traces} --surfaces {input.surfaces}"
         " --min-settled {params.min_settled} --expect-settings {params.expected:q}"
-        " --out {output.database}"
+        " --out {params.database} --receipt {output.receipt}"
         " --tables {params.tables} 2> {log}"

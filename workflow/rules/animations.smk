@@ -3,7 +3,7 @@
 
 rule animate_examples:
     input:
-        database=DATABASE,
+        built=DATABASE_RECEIPT,
     output:
         gifs=expand(in_results("animations/{{surface}}_{strategy}.gif"), strategy=active_strategies()),
         pages=report(
@@ -23,9 +23,10 @@ rule animate_examples:
         mem_mb=2000,
         runtime=30,
     params:
+        database=database_of("built"),
         strategies=" ".join(active_strategies()),
     shell:
-        "gpal animate --database {input.database} --surface {wildcards.surface}"
+        "gpal animate --database {params.database} --surface {wildcards.surface}"
         " --strategy {params.strategies} --out {output.gifs} --html {output.pages} 2> {log}"
 
 

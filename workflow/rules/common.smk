@@ -4,6 +4,7 @@ import json
 import os
 import re
 import shlex
+import sys
 from pathlib import Path
 
 from gpal.settings import config_error
@@ -79,10 +80,55 @@ def in_results(path):
 
 TRACE = in_results("traces/surface={surface}/strategy={strategy}/horizon={horizon}/seed={seed}.parquet")
 DATABASE = in_results("gpal.duckdb")
+
+
+#: How the receipt `gpal build-db --receipt` writes beside a database once it is in place
+#: (gpal.database_receipt) is named: the database's name and this. A rule that reads a
+#: database takes its receipt as input, and the database's path from it (database_of).
+RECEIPT_SUFFIX = ".receipt.json"
+
+
+def receipt_of(database):
+    """The receipt of ``database``."""
+    return f"{database}{RECEIPT_SUFFIX}"
+
+
+DATABASE_RECEIPT = receipt_of(DATABASE)
+
+
+def database_path(receipt):
+    """The database a receipt is of."""
+    return receipt.removesuffix(RECEIPT_SUFFIX)
+
+
+def database_of(receipt_name):
+    """A param function: the database of the rule's input (or output) receipt
+    ``receipt_name``."""
+
+    def database(wildcards, input, output):
+        return database_path(input.get(receipt_name) or output.get(receipt_name))
+
+    return database
 SURFACE_FILE = "data/surfaces/{surface}.parquet"
 ENV = os.path.join(workflow.basedir, "workflow", "envs", "gpal.yaml")
 RAW = "data/raw/{name}"
 DERIVED = "data/derived/{name}"
+
+
+def forget_stale_receipt(database, receipt):
+    """Remove ``receipt`` if it no longer describes ``database`` (the file was deleted or
+    changed since it was built; gpal.database_receipt), so that Snakemake, which sees
+    the receipt only, rebuilds the database; a note says why. Only in the main process:
+    a job's own Snakemake (on a cluster node) leaves the receipt its job reads alone."""
+    from gpal.database_receipt import receipt_problem
+
+    problem = receipt_problem(Path(receipt), Path(database)) if workflow.is_main_process else None
+    if problem:
+        print(f"{problem}: it is rebuilt", file=sys.stderr)
+        Path(receipt).unlink(missing_ok=True)
+
+
+forget_stale_receipt(DATABASE, DATABASE_RECEIPT)
 
 
 def folder_of(output_name):

@@ -3,7 +3,7 @@
 
 rule plot_surfaces:
     input:
-        database=DATABASE,
+        built=DATABASE_RECEIPT,
     output:
         figure=report(
             in_results("figures/surfaces.png"), category="Surfaces", caption="../report/surfaces.rst"
@@ -16,13 +16,15 @@ rule plot_surfaces:
     resources:
         mem_mb=1500,
         runtime=10,
+    params:
+        database=database_of("built"),
     shell:
-        "gpal plot surfaces --database {input.database} --out {output.figure} 2> {log}"
+        "gpal plot surfaces --database {params.database} --out {output.figure} 2> {log}"
 
 
 rule plot_boxplots:
     input:
-        database=DATABASE,
+        built=DATABASE_RECEIPT,
     output:
         figure=report(
             in_results("figures/{surface}_boxplots.png"),
@@ -38,14 +40,16 @@ rule plot_boxplots:
     resources:
         mem_mb=1500,
         runtime=10,
+    params:
+        database=database_of("built"),
     shell:
-        "gpal plot boxplots --database {input.database} --surface {wildcards.surface}"
+        "gpal plot boxplots --database {params.database} --surface {wildcards.surface}"
         " --out {output.figure} 2> {log}"
 
 
 rule plot_examples:
     input:
-        database=DATABASE,
+        built=DATABASE_RECEIPT,
     output:
         figures=report(
             expand(
@@ -64,7 +68,8 @@ rule plot_examples:
         mem_mb=1500,
         runtime=15,
     params:
+        database=database_of("built"),
         strategies=" ".join(active_strategies()),
     shell:
-        "gpal plot examples --database {input.database} --surface {wildcards.surface}"
+        "gpal plot examples --database {params.database} --surface {wildcards.surface}"
         " --strategy {params.strategies} --out {output.figures} 2> {log}"

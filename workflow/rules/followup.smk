@@ -7,7 +7,7 @@ or as the target `snakemake -j2 followup`; it reads the results database only.
 
 rule plot_followup_curves:
     input:
-        database=DATABASE,
+        built=DATABASE_RECEIPT,
     output:
         figure=report(
             FOLLOWUP_FIGURE,
@@ -23,14 +23,16 @@ rule plot_followup_curves:
     resources:
         mem_mb=1500,
         runtime=10,
+    params:
+        database=database_of("built"),
     shell:
-        "gpal plot followup-curves --database {input.database} --surface {wildcards.surface}"
+        "gpal plot followup-curves --database {params.database} --surface {wildcards.surface}"
         " --out {output.figure} 2> {log}"
 
 
 rule write_followup:
     input:
-        database=DATABASE,
+        built=DATABASE_RECEIPT,
         figures=expand(FOLLOWUP_FIGURE, surface=config["surfaces"]),
     output:
         report=in_results("followup.md"),
@@ -48,9 +50,10 @@ rule write_followup:
         mem_mb=1500,
         runtime=10,
     params:
+        database=database_of("built"),
         figures=followup_figure_args,
     shell:
-        "gpal followup --database {input.database} --out {output.report} --csv {output.table}"
+        "gpal followup --database {params.database} --out {output.report} --csv {output.table}"
         " --headline {output.headline} --html {output.html} {params.figures} 2> {log}"
 
 

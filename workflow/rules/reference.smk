@@ -41,6 +41,8 @@ if CHOICES:
     GPAL_RUNS["choices"] = (CHOICES["configs"], CHOICES_DATABASE)
 #: Under a run's own config (the nested run itself), build_database makes its database.
 GPAL_RUNS = {name: run for name, run in GPAL_RUNS.items() if run[1] != DATABASE}
+for _configs, _database in GPAL_RUNS.values():
+    forget_stale_receipt(_database, receipt_of(_database))  # a deleted one is re-made
 STANDIN_DEM = "data/reference/Shoemaker_5mDEM_standin.tif"
 LUNAR_TWIN = CATALOG["lunar_6km_uniform"]
 
@@ -164,7 +166,7 @@ for _name, (_configs, _database) in GPAL_RUNS.items():
         name:
             f"reference_{_name}"
         output:
-            database=_database,
+            receipt=receipt_of(_database),
         conda:
             ENV
         log:
@@ -175,17 +177,17 @@ for _name, (_configs, _database) in GPAL_RUNS.items():
             runtime=600,
         params:
             configs=" ".join(_configs),
-            results=lambda w, output: os.path.dirname(output.database),
+            results=lambda w, output: os.path.dirname(output.receipt),
         shell:
             "snakemake --nolock --cores {threads} --configfile {params.configs}"
-            " --config results_dir={params.results} -- {output.database} > {log} 2>&1"
+            " --config results_dir={params.results} -- {output.receipt} > {log} 2>&1"
 
 
 if "followup" in REFERENCE_STUDIES:
 
     rule reference_followup:
         input:
-            gpal=GPAL_SIDE["followup"],
+            gpal=receipt_of(GPAL_SIDE["followup"]),
             authors=REFERENCE_DATABASE["followup"],
         output:
             report=in_results("reference/followup.md"),
@@ -204,8 +206,10 @@ if "followup" in REFERENCE_STUDIES:
         resources:
             mem_mb=1500,
             runtime=10,
+        params:
+            gpal=database_of("gpal"),
         shell:
-            "gpal followup --database {input.gpal} --reference-database {input.authors}"
+            "gpal followup --database {params.gpal} --reference-database {input.authors}"
             " --out {output.report} --csv {output.table} --headline {output.headline}"
             " --html {output.html} 2> {log}"
 
@@ -214,9 +218,9 @@ if "paper" in REFERENCE_STUDIES:
 
     rule reference_reproduction:
         input:
-            gpal=GPAL_SIDE["paper"],
+            gpal=receipt_of(GPAL_SIDE["paper"]),
             authors=REFERENCE_DATABASE["paper"],
-            choices=[CHOICES_DATABASE] if CHOICES else [],
+            choices=[receipt_of(CHOICES_DATABASE)] if CHOICES else [],
         output:
             report=in_results("reference/reproduction.md"),
             html=report(
@@ -235,11 +239,12 @@ if "paper" in REFERENCE_STUDIES:
             mem_mb=1500,
             runtime=10,
         params:
+            gpal=database_of("gpal"),
             choices=lambda w, input: (
-                f"--choices-database {input.choices[0]}" if input.choices else ""
+                f"--choices-database {database_path(input.choices[0])}" if input.choices else ""
             ),
         shell:
-            "gpal report --database {input.gpal} --reference-database {input.authors}"
+            "gpal report --database {params.gpal} --reference-database {input.authors}"
             " {params.choices} --no-figures --out {output.report} --csv {output.table}"
             " --headline {output.headline} --html {output.html} 2> {log}"
 
@@ -248,7 +253,7 @@ rule reference_combined:
     """Every study's trials of both implementations in one database (column
     implementation): gpal's side and the authors' scripts' of each study run."""
     input:
-        gpal=[GPAL_SIDE[study] for study in REFERENCE_STUDIES],
+        gpal=[receipt_of(GPAL_SIDE[study]) for study in REFERENCE_STUDIES],
         authors=[REFERENCE_DATABASE[study] for study in REFERENCE_STUDIES],
     output:
         database=in_results("reference/combined.duckdb"),
@@ -261,7 +266,9 @@ rule reference_combined:
         mem_mb=3000,
         runtime=15,
     params:
-        databases=lambda w, input: " ".join(f"--database {d}" for d in input),
+        databases=lambda w, input: " ".join(
+            f"--database {d}" for d in [*map(database_path, input.gpal), *input.authors]
+        ),
     shell:
         "gpal combine-db {params.databases} --out {output.database} 2> {log}"
 

@@ -3,7 +3,7 @@
 
 rule plot_learning_curves:
     input:
-        database=DATABASE,
+        built=DATABASE_RECEIPT,
     output:
         figure=report(
             in_results("figures/{surface}_learning_curves.png"),
@@ -19,14 +19,16 @@ rule plot_learning_curves:
     resources:
         mem_mb=1500,
         runtime=10,
+    params:
+        database=database_of("built"),
     shell:
-        "gpal plot learning-curves --database {input.database} --surface {wildcards.surface}"
+        "gpal plot learning-curves --database {params.database} --surface {wildcards.surface}"
         " --out {output.figure} 2> {log}"
 
 
 rule write_reproduction:
     input:
-        database=DATABASE,
+        built=DATABASE_RECEIPT,
         figures=expand(in_results("figures/{surface}_learning_curves.png"), surface=config["surfaces"]),
     output:
         report=in_results("reproduction.md"),
@@ -46,8 +48,10 @@ rule write_reproduction:
     resources:
         mem_mb=1500,
         runtime=10,
+    params:
+        database=database_of("built"),
     shell:
-        "gpal report --database {input.database} --out {output.report} --csv {output.table}"
+        "gpal report --database {params.database} --out {output.report} --csv {output.table}"
         " --headline {output.headline} --html {output.html} --facts {output.facts} 2> {log}"
 
 

@@ -7,7 +7,7 @@ compares each stop with the truth-based convergence (docs/stopping.md).
 
 rule write_stopping:
     input:
-        database=DATABASE,
+        built=DATABASE_RECEIPT,
     output:
         report=in_results("stopping.md"),
         table=in_results("stopping.csv"),
@@ -22,9 +22,10 @@ rule write_stopping:
         mem_mb=2000,
         runtime=30,
     params:
+        database=database_of("built"),
         settings=stopping_settings(),
     shell:
-        "gpal stopping --database {input.database} --settings-json {params.settings:q}"
+        "gpal stopping --database {params.database} --settings-json {params.settings:q}"
         " --out {output.report} --csv {output.table} --trials-csv {output.trials}"
         " --figure {output.figure} 2> {log}"
 
