@@ -80,6 +80,10 @@ def in_results(path):
 
 TRACE = in_results("traces/surface={surface}/strategy={strategy}/horizon={horizon}/seed={seed}.parquet")
 DATABASE = in_results("gpal.duckdb")
+SURFACE_FILE = "data/surfaces/{surface}.parquet"
+ENV = os.path.join(workflow.basedir, "workflow", "envs", "gpal.yaml")
+RAW = "data/raw/{name}"
+DERIVED = "data/derived/{name}"
 
 
 #: How the receipt `gpal build-db --receipt` writes beside a database once it is in place
@@ -109,10 +113,6 @@ def database_of(receipt_name):
         return database_path(input.get(receipt_name) or output.get(receipt_name))
 
     return database
-SURFACE_FILE = "data/surfaces/{surface}.parquet"
-ENV = os.path.join(workflow.basedir, "workflow", "envs", "gpal.yaml")
-RAW = "data/raw/{name}"
-DERIVED = "data/derived/{name}"
 
 
 def forget_stale_receipt(database, receipt):
