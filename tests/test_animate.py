@@ -5,6 +5,8 @@
   fast mode (exact appends between refits).
 - The GIF has one frame per sample, or ``--max-frames`` evenly spaced ones; the render
   prints progress lines, and the report page embeds the GIF.
+- The pictures show something in every frame: the last frame's variance map has
+  structure (its own colour scale), and the initial walk's frames are not blank panels.
 """
 
 from __future__ import annotations
@@ -13,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import CHEAP_FIT
+from conftest import CHEAP_FIT, small_database
 from PIL import Image
 from workflow_runs import run_gpal
 
@@ -67,6 +69,57 @@ def test_animate_writes_a_gif_and_its_page(good_trace: Path, tmp_path: Path) -> 
     assert result.returncode == 0, result.stderr
     with Image.open(short) as image:
         assert image.n_frames == 4
+
+
+#: The middle half of a map panel, as (left, top, right, bottom) fractions of a frame:
+#: b) the posterior mean (top right) and c) the posterior variance (bottom left).
+PANEL_MIDDLES = {"mean": (0.68, 0.17, 0.82, 0.34), "variance": (0.16, 0.65, 0.30, 0.82)}
+
+
+def panel_middle(gif: Path, frame: int, panel: str) -> np.ndarray:
+    """The RGB pixels of the middle of ``panel`` in frame ``frame`` of ``gif`` (-1: the
+    last): (n, 3)."""
+    with Image.open(gif) as image:
+        image.seek(frame % image.n_frames)
+        rgb = image.convert("RGB")
+        left, top, right, bottom = PANEL_MIDDLES[panel]
+        width, height = rgb.size
+        box = (
+            round(left * width),
+            round(top * height),
+            round(right * width),
+            round(bottom * height),
+        )
+        return np.asarray(rgb.crop(box)).reshape(-1, 3).astype(int)
+
+
+@pytest.fixture(scope="module")
+def trial_gif(make_surface, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A 25-sample trial on a 7 x 7 grid, fitted as the study fits (models from the 4th
+    sample; at the end its variance is far below the first models'), rendered by
+    `gpal animate`."""
+    root = tmp_path_factory.mktemp("trial_gif")
+    config = TrialConfig("tiny", "gpal", "1", seed=0, n0=3, fit=FitSettings(mode="fast"))
+    database, _ = small_database(root, make_surface(7), [config])
+    gif = root / "a.gif"
+    args = ["animate", "--database", str(database), "--surface", "tiny", "--strategy", "gpal"]
+    result = run_gpal(*args, "--out", str(gif), cwd=root, timeout=SLOW)
+    assert result.returncode == 0, result.stderr
+    return gif
+
+
+def test_the_last_frames_variance_map_has_structure(trial_gif: Path) -> None:
+    pixels = panel_middle(trial_gif, -1, "variance")
+    coloured = pixels[pixels.max(axis=1) - pixels.min(axis=1) > 40]  # not black, white, grey
+    colours, counts = np.unique(coloured, axis=0, return_counts=True)
+    assert (counts >= 0.01 * len(pixels)).sum() >= 3, colours[counts >= 0.01 * len(pixels)]
+
+
+def test_the_initial_walks_frames_are_not_blank(trial_gif: Path) -> None:
+    for panel in ("mean", "variance"):
+        pixels = panel_middle(trial_gif, 0, panel)
+        white = (pixels.min(axis=1) > 240).mean()
+        assert white < 0.5, f"{panel}: {white:.0%} of its middle is white"
 
 
 def test_an_unknown_trial_is_one_line(good_trace: Path, tmp_path: Path) -> None:

@@ -12,8 +12,7 @@ replayed RMSE equals the trace's ``rmse_true`` to rounding (tests check this).
 
 A trial longer than ``max_frames`` samples is subsampled: frames at evenly spaced
 samples, the first and the last included, so a GIF stays small and a render quick. The
-colour scales are fixed over the whole animation: the mean uses the truth's range, the
-variance runs from 0 to the largest variance of any frame.
+pictures and their colour scales: :mod:`gpal.animate_frames`.
 """
 
 from __future__ import annotations
@@ -21,22 +20,19 @@ from __future__ import annotations
 import base64
 import html
 import sys
+import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
 import duckdb
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 import torch
-from matplotlib.animation import PillowWriter
 
-from gpal.figures import axis_unit, field_of, label_map_axes, map_image, strategy_colour
-from gpal.files import atomic_path, write_text
+from gpal.animate_frames import Trial, draw_frames, write_gif
+from gpal.figures import field_of
+from gpal.files import write_text
 from gpal.gp.model import DTYPE, new_model
 from gpal.gp.posterior import GridPosterior
 from gpal.plotting import example_trial, trial_rows
@@ -44,7 +40,6 @@ from gpal.plotting import example_trial, trial_rows
 HYPERPARAMETERS = ("constant", "outputscale", "lengthscale1", "lengthscale2", "noise")
 MAX_FRAMES = 120
 FPS = 8
-DPI = 80
 
 
 @dataclass(frozen=True)
@@ -78,7 +73,17 @@ def _model_with(values: tuple[float, ...]):  # -> ExactGPModel
 
 def replay(trace: pd.DataFrame, coords: np.ndarray, steps: list[int]) -> list[Frame]:
     """The posterior after each of ``steps``, from the trace's samples and recorded
-    hyperparameters (no refit; see the module docstring)."""
+    hyperparameters (no refit; see the module docstring), on one torch thread: a render
+    runs as one job beside others, as a trial does (`gpal trial`)."""
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        return _replay(trace, coords, steps)
+    finally:
+        torch.set_num_threads(threads)
+
+
+def _replay(trace: pd.DataFrame, coords: np.ndarray, steps: list[int]) -> list[Frame]:
     grid_x = torch.tensor(np.array(coords, dtype=np.float64), dtype=DTYPE)
     cells = trace.cell.to_numpy(dtype=int)
     y = trace.y_obs.to_numpy(dtype=float)
@@ -107,19 +112,15 @@ def replay(trace: pd.DataFrame, coords: np.ndarray, steps: list[int]) -> list[Fr
     return frames
 
 
-def animate_trial(
+def load_trial(
     con: duckdb.DuckDBPyConnection,
     surface: str,
     strategy: str,
-    out: Path,
     horizon: str | None = None,
     seed: int | None = None,
-    max_frames: int = MAX_FRAMES,
-    fps: int = FPS,
-    progress: Callable[[str], None] | None = None,
-) -> tuple[str, int, int]:
-    """Render one trial (by default the strategy's best one) as a GIF at ``out``; return
-    (horizon, seed, frames)."""
+) -> Trial:
+    """The trial ``horizon``/``seed`` of ``strategy`` on ``surface`` (by default the
+    strategy's best one) from the database, with its surface's cells and labels."""
     if horizon is None or seed is None:
         horizon, seed, _ = example_trial(con, surface, strategy)
     trace = trial_rows(con, surface, strategy, horizon, seed)
@@ -132,10 +133,34 @@ def animate_trial(
         "SELECT cell, x1, x2, truth FROM surface_cells WHERE surface = ? ORDER BY cell", [surface]
     ).df()
     field, unit = field_of(con, surface)
-    steps = frame_steps(len(trace), max_frames)
-    frames = replay(trace, cells[["x1", "x2"]].to_numpy(), steps)
-    figure = _draw(trace, cells, frames, (surface, strategy, horizon, seed), (field, unit))
-    label = f"{surface}/{strategy}/h={horizon}/seed={seed}"
+    return Trial(trace, cells, surface, strategy, str(horizon), int(seed), field, unit)
+
+
+@dataclass(frozen=True)
+class Rendered:
+    """What :func:`animate_trial` rendered, and the CPU seconds (this process, every
+    thread) of each of its phases: ``replay``, ``draw``, ``encode``."""
+
+    horizon: str
+    seed: int
+    frames: int
+    cpu_seconds: dict[str, float]
+
+
+def animate_trial(
+    con: duckdb.DuckDBPyConnection,
+    surface: str,
+    strategy: str,
+    out: Path,
+    horizon: str | None = None,
+    seed: int | None = None,
+    max_frames: int = MAX_FRAMES,
+    fps: int = FPS,
+    progress: Callable[[str], None] | None = None,
+) -> Rendered:
+    """Render one trial (by default the strategy's best one) as a GIF at ``out``."""
+    trial = load_trial(con, surface, strategy, horizon, seed)
+    label = f"{surface}/{strategy}/h={trial.horizon}/seed={trial.seed}"
     next_decile = [1]
 
     def said(done: int, total: int) -> None:
@@ -143,90 +168,16 @@ def animate_trial(
             progress(f"{label}: frame {done + 1}/{total} ({next_decile[0] * 10}%)")
             next_decile[0] += 1
 
-    fig, update = figure
-    writer = PillowWriter(fps=fps)
-    try:
-        with atomic_path(Path(out), suffix=".tmp.gif") as tmp:
-            saving = writer.saving(fig, str(tmp), dpi=DPI)  # PillowWriter writes on exit
-            with saving:
-                for k in range(len(frames)):
-                    update(k)
-                    writer.grab_frame()  # one draw per frame
-                    said(k, len(frames))
-    finally:
-        plt.close(fig)
-    return horizon, seed, len(frames)
-
-
-def _draw(trace, cells, frames, keys, field_unit):
-    """The figure and its per-frame update function: a) truth and path, b) posterior
-    mean, c) posterior variance (fixed colour scales), d) RMSE against the samples."""
-    surface, strategy, horizon, seed = keys
-    field, unit = field_unit
-    truth, extent = map_image(cells, "truth")
-    lo, hi = float(np.nanmin(cells.truth)), float(np.nanmax(cells.truth))
-    var_max = max([float(np.nanmax(f.variance)) for f in frames if f.variance is not None] or [1])
-    fig, axes = plt.subplots(2, 2, figsize=(9.5, 8), layout="constrained")
-    images = {}
-    titles = {"truth": "a) path over the truth", "mean": "b) posterior mean",
-              "variance": "c) posterior variance"}  # fmt: skip
-    bars = {
-        "truth": f"truth: {field}{axis_unit(unit)}",
-        "mean": f"posterior mean{axis_unit(unit)}",
-        "variance": "posterior variance" + ("" if unit == "dimensionless" else f" ({unit})²"),
-    }
-    for ax, key, limits, cmap in (
-        (axes[0, 0], "truth", (lo, hi), "viridis"),
-        (axes[0, 1], "mean", (lo, hi), "viridis"),
-        (axes[1, 0], "variance", (0.0, var_max), "magma"),
-    ):
-        start = truth if key == "truth" else np.full_like(truth, np.nan)
-        images[key] = ax.imshow(
-            start, origin="lower", extent=extent, cmap=cmap, vmin=limits[0], vmax=limits[1]
-        )
-        fig.colorbar(images[key], ax=ax, shrink=0.85, label=bars[key])
-        ax.set_title(titles[key], fontsize=10)
-        label_map_axes(ax)
-    paths = [ax.plot([], [], "-", color="white", lw=0.8)[0] for ax in axes.flat[:3]]
-    dots = [ax.plot([], [], "o", color="red", ms=3)[0] for ax in axes.flat[:3]]
-    ax = axes[1, 1]
-    n = trace.step.to_numpy() + 1
-    rmse = trace.rmse_true.to_numpy(dtype=float)
-    (curve,) = ax.plot([], [], color=strategy_colour(strategy), lw=1.3)
-    ax.set_xlim(1, len(trace))
-    finite = rmse[np.isfinite(rmse)]
-    if finite.size:
-        ax.set_yscale("log")
-        ax.set_ylim(finite.min() * 0.8, finite.max() * 1.25)
-    ax.set_xlabel("samples")
-    ax.set_ylabel(f"global RMSE against the truth{axis_unit(unit)}")
-    ax.set_title("d) RMSE vs samples", fontsize=10)
-    status = fig.suptitle("")
-    empty = np.full_like(truth, np.nan)
-    mask = cells[["x1", "x2"]].assign(v=0.0)
-
-    def update(k: int) -> list:
-        frame = frames[k]
-        upto = trace.iloc[: frame.step + 1]
-        for path, dot in zip(paths, dots, strict=True):
-            path.set_data(upto.x1, upto.x2)
-            dot.set_data(upto.x1.iloc[-1:], upto.x2.iloc[-1:])
-        for key, values in (("mean", frame.mean), ("variance", frame.variance)):
-            images[key].set_data(
-                empty if values is None else map_image(mask.assign(v=values), "v")[0]
-            )
-        curve.set_data(n[: frame.step + 1], rmse[: frame.step + 1])
-        phase = " (initial walk: no model yet)" if frame.mean is None else ""
-        status.set_text(
-            f"{surface}: {strategy}, horizon {horizon}, seed {seed}: "
-            f"sample {frame.step + 1} of {len(trace)}{phase}"
-        )
-        return [*paths, *dots, curve, status, *images.values()]
-
-    update(len(frames) - 1)  # lay the figure out once, at its fullest, then keep it fixed
-    fig.canvas.draw()
-    fig.set_layout_engine("none")
-    return fig, update
+    seconds: dict[str, float] = {}
+    clock = time.process_time()
+    steps = frame_steps(len(trial.trace), max_frames)
+    frames = replay(trial.trace, trial.cells[["x1", "x2"]].to_numpy(), steps)
+    seconds["replay"], clock = time.process_time() - clock, time.process_time()
+    pictures = draw_frames(trial, frames, said)
+    seconds["draw"], clock = time.process_time() - clock, time.process_time()
+    write_gif(pictures, out, fps)
+    seconds["encode"] = time.process_time() - clock
+    return Rendered(trial.horizon, trial.seed, len(frames), seconds)
 
 
 def write_page(gif: Path, out: Path, title: str, note: str) -> None:

@@ -54,11 +54,13 @@ def cmd_animate(args: argparse.Namespace) -> None:
         check_writable(Path(out))
     with connect_read_only(Path(args.database)) as con:
         for k, (strategy, out) in enumerate(zip(args.strategy, args.out, strict=True)):
-            horizon, seed, frames = animate_trial(
+            rendered = animate_trial(
                 con, args.surface, strategy, Path(out), args.horizon, args.seed,
                 args.max_frames, args.fps, progress=stderr_line,
             )  # fmt: skip
-            print(f"animation: {out} ({frames} frames)", file=sys.stderr)
+            horizon, seed, frames = rendered.horizon, rendered.seed, rendered.frames
+            cpu = ", ".join(f"{k} {v:.1f}" for k, v in rendered.cpu_seconds.items())
+            print(f"animation: {out} ({frames} frames; CPU s: {cpu})", file=sys.stderr)
             if args.html:
                 samples = con.execute(
                     "SELECT samples_total FROM metrics WHERE surface = ? AND strategy = ? "
