@@ -11,6 +11,7 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
@@ -94,16 +95,21 @@ def panel_middle(gif: Path, frame: int, panel: str) -> np.ndarray:
 
 
 @pytest.fixture(scope="module")
-def trial_gif(make_surface, tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """A 25-sample trial on a 7 x 7 grid, fitted as the study fits (models from the 4th
-    sample; at the end its variance is far below the first models'), rendered by
-    `gpal animate`."""
-    root = tmp_path_factory.mktemp("trial_gif")
+def trial_database(make_surface, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The database of one 25-sample trial on a 7 x 7 grid, fitted as the study fits
+    (models from the 4th sample; at the end its variance is far below the first models')."""
+    root = tmp_path_factory.mktemp("trial_database")
     config = TrialConfig("tiny", "gpal", "1", seed=0, n0=3, fit=FitSettings(mode="fast"))
     database, _ = small_database(root, make_surface(7), [config])
-    gif = root / "a.gif"
-    args = ["animate", "--database", str(database), "--surface", "tiny", "--strategy", "gpal"]
-    result = run_gpal(*args, "--out", str(gif), cwd=root, timeout=SLOW)
+    return database
+
+
+@pytest.fixture(scope="module")
+def trial_gif(trial_database: Path) -> Path:
+    """That trial rendered by `gpal animate`."""
+    gif = trial_database.parent / "a.gif"
+    args = ["animate", "--database", str(trial_database), "--surface", "tiny", "--strategy", "gpal"]
+    result = run_gpal(*args, "--out", str(gif), cwd=trial_database.parent, timeout=SLOW)
     assert result.returncode == 0, result.stderr
     return gif
 
@@ -120,6 +126,22 @@ def test_the_initial_walks_frames_are_not_blank(trial_gif: Path) -> None:
         pixels = panel_middle(trial_gif, 0, panel)
         white = (pixels.min(axis=1) > 240).mean()
         assert white < 0.5, f"{panel}: {white:.0%} of its middle is white"
+
+
+def test_bench_animation_writes_its_record(trial_database: Path, tmp_path: Path) -> None:
+    out = tmp_path / "bench" / "animation.md"
+    args = ["bench", "animation", "--database", str(trial_database), "--surface", "tiny"]
+    result = run_gpal(*args, "--out", str(out), cwd=tmp_path, timeout=SLOW)
+    assert result.returncode == 0, result.stderr
+    record = json.loads(out.with_suffix(".json").read_text())
+    assert record["frames"] == 25 and record["target"]["met"] is None  # not 120 frames
+    cpu = record["cpu_seconds"]
+    assert set(cpu) == {"replay", "draw", "encode", "render", "process"}
+    assert cpu["render"] == pytest.approx(cpu["replay"] + cpu["draw"] + cpu["encode"], abs=0.02)
+    assert record["machine"]["cores"] >= 1 and record["machine"]["cpu_model"]
+    assert "25 frames: replay" in result.stdout and "25 frames: replay" in out.read_text()
+    with Image.open(out.with_suffix(".gif")) as image:
+        assert image.n_frames == 25
 
 
 def test_an_unknown_trial_is_one_line(good_trace: Path, tmp_path: Path) -> None:

@@ -124,6 +124,19 @@ def _bench_cases(tmp_path: Path) -> dict[str, tuple[list[str], str]]:
             ["bench", "compare-fit-modes", "--traces", str(tmp_path / "t.parquet"), *out],
             "input(s) missing",
         ),
+        "animation database missing": (
+            [
+                "bench",
+                "animation",
+                "--database",
+                str(tmp_path / "none.duckdb"),
+                "--surface",
+                "tiny",
+                "--out",
+                str(tmp_path / "out" / "animation.md"),
+            ],
+            "none.duckdb does not exist",
+        ),
         "no trace source": (["bench", "compare-fit-modes", *out], "--traces-dir"),
         "unknown benchmark": (["bench", "warp"], "invalid choice"),
     }
@@ -131,7 +144,12 @@ def _bench_cases(tmp_path: Path) -> dict[str, tuple[list[str], str]]:
 
 @pytest.mark.parametrize(
     "case",
-    ["missing grid record", "traces folder missing", "trace file missing"],
+    [
+        "missing grid record",
+        "traces folder missing",
+        "trace file missing",
+        "animation database missing",
+    ],
 )
 def test_a_bad_benchmark_input_is_one_line(case: str, tmp_path: Path) -> None:
     args, named = _bench_cases(tmp_path)[case]

@@ -4,7 +4,9 @@
 ``gpal bench speed`` the fit modes on single trials (:mod:`gpal.benchmarks.speed_run`),
 ``gpal bench compare-fit-modes`` judges whether fast may stand in for paper
 (:mod:`gpal.benchmarks.compare_fit_modes`), and ``gpal bench gradient`` times the fast
-fit's closed-form gradient against autograd (:mod:`gpal.benchmarks.gradient`). They
+fit's closed-form gradient against autograd (:mod:`gpal.benchmarks.gradient`), and
+``gpal bench animation`` the CPU of one `gpal animate` render
+(:mod:`gpal.benchmarks.animation`). They
 measure; they never invent a number they did not measure.
 """
 
@@ -14,7 +16,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from gpal.cli.common import Parser, Subcommands, check_writable, fail
+from gpal.cli.common import DEFAULT_DATABASE, Parser, Subcommands, check_writable, fail
 
 
 def cmd_bench_grid(args: argparse.Namespace) -> None:
@@ -82,6 +84,22 @@ def cmd_bench_gradient(args: argparse.Namespace) -> None:
     table = run(args.out, args.sizes or SIZES)
     print(table.to_string(index=False))
     print(f"bench gradient: {len(table)} sizes -> {args.out}", file=sys.stderr)
+
+
+def cmd_bench_animation(args: argparse.Namespace) -> None:
+    """Render one trial as `gpal animate` does; print and write its CPU seconds per phase."""
+    from gpal.benchmarks.animation import run, summary
+    from gpal.database_read import connect_read_only
+
+    if (args.horizon is None) != (args.seed is None):
+        fail("--horizon and --seed go together: give both (one trial) or neither (the best)")
+    if not Path(args.database).is_file():
+        fail(f"--database {args.database} does not exist: build the run's database first")
+    check_writable(args.out)
+    with connect_read_only(Path(args.database)) as con:
+        record = run(con, args.surface, args.strategy, args.out, args.horizon, args.seed)
+    print(summary(record))
+    print(f"bench animation: -> {args.out}", file=sys.stderr)
 
 
 def _add_grid(bench: Subcommands) -> None:
@@ -178,16 +196,41 @@ def _add_gradient(bench: Subcommands) -> None:
     gradient.set_defaults(func=cmd_bench_gradient)
 
 
+def _add_animation(bench: Subcommands) -> None:
+    from gpal.animate import MAX_FRAMES
+
+    animation = bench.add_parser(
+        "animation",
+        help=f"the CPU seconds of one `gpal animate` render ({MAX_FRAMES} frames): replay, "
+        "draw, encode",
+        epilog="e.g. gpal bench animation --database results/gpal.duckdb --surface parabola "
+        "--strategy gpal",
+    )
+    animation.add_argument("--database", default=DEFAULT_DATABASE)
+    animation.add_argument("--surface", required=True)
+    animation.add_argument("--strategy", default="gpal")
+    animation.add_argument("--horizon", help="with --seed: this trial (default: the best trial)")
+    animation.add_argument("--seed", type=int, help="with --horizon: this trial")
+    animation.add_argument(
+        "--out",
+        type=Path,
+        default=Path("results/benchmarks/animation.md"),
+        help="Markdown page to write (its .json record and the .gif beside it)",
+    )
+    animation.set_defaults(func=cmd_bench_animation)
+
+
 def add_bench(sub: Subcommands) -> None:
-    """`gpal bench grid | speed | compare-fit-modes | gradient`."""
+    """`gpal bench grid | speed | compare-fit-modes | gradient | animation`."""
     bench = sub.add_parser(
         "bench",
         help="benchmarks: `gpal bench grid [-- SNAKEMAKE ARGS]` times the full pipeline, "
         "`speed` the fit modes, `compare-fit-modes` judges fast against paper, `gradient` the "
-        "fast fit's gradient against autograd",
+        "fast fit's gradient against autograd, `animation` the CPU of one `gpal animate` render",
     )
     kinds = bench.add_subparsers(dest="kind", required=True, parser_class=Parser)
     _add_grid(kinds)
     _add_speed(kinds)
     _add_compare_fit_modes(kinds)
     _add_gradient(kinds)
+    _add_animation(kinds)
