@@ -21,6 +21,7 @@ from PIL import Image
 from workflow_runs import run_gpal
 
 from gpal.animate import frame_steps, replay
+from gpal.animate_frames import MAX_SCALE_RATIO, variance_scale
 from gpal.database import build_database
 from gpal.gp.schedule import FitSettings
 from gpal.simulate import TrialConfig, run_trial
@@ -52,6 +53,13 @@ def test_frames_are_every_sample_or_evenly_spaced() -> None:
     steps = frame_steps(1301, 120)
     assert len(steps) == 120 and steps[0] == 0 and steps[-1] == 1300
     assert max(np.diff(steps)) - min(np.diff(steps)) <= 1
+
+
+def test_a_frames_variance_scale_holds_its_variance_between_round_steps() -> None:
+    assert variance_scale(np.array([3e-4, 0.0021, 0.03])) == (2e-4, 0.05)
+    assert variance_scale(np.array([0.002, 0.002])) == (1e-3, 2e-3)  # never empty
+    bottom, top = variance_scale(np.array([0.0, 0.4]))  # a variance rounded to 0
+    assert top == 0.5 and bottom == pytest.approx(0.5 / MAX_SCALE_RATIO)
 
 
 def test_animate_writes_a_gif_and_its_page(good_trace: Path, tmp_path: Path) -> None:

@@ -159,7 +159,7 @@ class _Artists:
         for key in ("mean", "variance"):
             maps[key].set_facecolor(NO_MODEL_COLOUR)
         self.maps = maps
-        #: The shown frame's variance scale (None: no model).
+        # The shown frame's variance scale (None: no model).
         self.scale: tuple[float, float] | None = None
         ax = axes[1, 1]
         self.n = trace.step.to_numpy() + 1
@@ -208,8 +208,9 @@ class _Artists:
         walking = frame.mean is None
         self.images["mean"].set_data(self._image(frame.mean))
         variance = frame.variance
-        self.scale = None if variance is None else variance_scale(variance)
-        if variance is not None and self.scale is not None:
+        self.scale = None
+        if variance is not None:
+            self.scale = variance_scale(variance)
             variance = np.maximum(variance, self.scale[0])  # no 0 on a log scale
             self.images["variance"].set_clim(*self.scale)
         self.images["variance"].set_data(self._image(variance))
