@@ -173,7 +173,11 @@ class _Artists:
         ax.set_xlabel("samples")
         ax.set_ylabel(f"global RMSE against the truth{axis_unit(unit)}")
         ax.set_title("d) RMSE vs samples", fontsize=10)
-        self.status = self.fig.suptitle("")
+        self.fig.suptitle(
+            f"{trial.surface}: {trial.strategy}, horizon {trial.horizon}, seed {trial.seed}"
+        )
+        # Only the sample count changes: a short text is quick to redraw.
+        self.status = self.fig.text(0.99, 0.995, "", ha="right", va="top", fontsize=10)
         self.x1 = trace.x1.to_numpy(dtype=float)
         self.x2 = trace.x2.to_numpy(dtype=float)
         self.y = trace.y_obs.to_numpy(dtype=float)
@@ -221,12 +225,7 @@ class _Artists:
             self.observed.set_offsets(np.column_stack([self.x1[:upto], self.x2[:upto]]))
             self.observed.set_array(self.y[:upto])
         self.curve.set_data(self.n[:upto], self.rmse[:upto])
-        phase = f" ({WALK_TEXT})" if walking else ""
-        trial = self.trial
-        self.status.set_text(
-            f"{trial.surface}: {trial.strategy}, horizon {trial.horizon}, seed {trial.seed}: "
-            f"sample {upto} of {len(trial.trace)}{phase}"
-        )
+        self.status.set_text(f"sample {upto} of {len(self.trial.trace)}")
 
 
 def draw_frames(
