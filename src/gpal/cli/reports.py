@@ -20,7 +20,7 @@ from gpal.cli.common import (
 
 def cmd_plot(args: argparse.Namespace) -> None:
     from gpal.database.read import connect_read_only
-    from gpal.figures import plots as plotting
+    from gpal.figures.style import plots as plotting
 
     for out in args.out:
         check_figure(Path(out), "--out")
@@ -61,11 +61,13 @@ def cmd_animate(args: argparse.Namespace) -> None:
         check_writable(Path(out))
     with connect_read_only(Path(args.database)) as con:
         for k, (strategy, out) in enumerate(zip(args.strategy, args.out, strict=True)):
-            horizon, seed, frames = animate_trial(
+            rendered = animate_trial(
                 con, args.surface, strategy, Path(out), args.horizon, args.seed,
                 args.max_frames, args.fps, progress=stderr_line,
             )  # fmt: skip
-            print(f"animation: {out} ({frames} frames)", file=sys.stderr)
+            horizon, seed, frames = rendered.horizon, rendered.seed, rendered.frames
+            cpu = ", ".join(f"{k} {v:.1f}" for k, v in rendered.cpu_seconds.items())
+            print(f"animation: {out} ({frames} frames; CPU s: {cpu})", file=sys.stderr)
             if args.html:
                 samples = con.execute(
                     "SELECT samples_total FROM metrics WHERE surface = ? AND strategy = ? "
