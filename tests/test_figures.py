@@ -144,13 +144,15 @@ def _data_points(ax) -> np.ndarray:
 def test_every_figure_kind_keeps_its_legends_off_the_data_and_labels_its_axes(
     tmp_path, make_surface, monkeypatch
 ) -> None:
-    """Learning curves, examples and box plots of a small run, checked on the figure
-    objects: no legend covers a plotted point, every data panel names both axes, and no
-    two legend entries look alike."""
+    """Every figure kind of a run (surfaces, learning curves, examples, box plots, the
+    follow-up's curves), checked on the figure objects: no legend covers a plotted point,
+    every data panel names both axes, and no two legend entries look alike."""
     import duckdb
     from conftest import CHEAP_FIT, small_database
 
     import gpal.figures.plots
+    import gpal.studies.followup.figures
+    from gpal.studies.followup.claims import label
     from gpal.trial.simulate import TrialConfig
 
     configs = [  # paths over every cell: no corner of a map is free of data
@@ -159,12 +161,16 @@ def test_every_figure_kind_keeps_its_legends_off_the_data_and_labels_its_axes(
     ]
     small_database(tmp_path, make_surface(7), configs)
     figures = []
-    monkeypatch.setattr(gpal.figures.plots, "save_figure", lambda fig, out: figures.append(fig))
+    for module in (gpal.figures.plots, gpal.studies.followup.figures):
+        monkeypatch.setattr(module, "save_figure", lambda fig, out: figures.append(fig))
     with duckdb.connect(str(tmp_path / "gpal.duckdb"), read_only=True) as con:
+        gpal.figures.plots.plot_surfaces(con, tmp_path / "f.png")
         gpal.figures.plots.plot_learning_curves(con, "tiny", tmp_path / "c.png")
         gpal.figures.plots.plot_example(con, "tiny", "gpal", tmp_path / "e.png")
         gpal.figures.plots.plot_example(con, "tiny", "spiral", tmp_path / "s.png")
         gpal.figures.plots.plot_boxplots(con, "tiny", tmp_path / "b.png")
+        gpal.studies.followup.figures.plot_mean_nrmse_curves(con, "tiny", tmp_path / "n.png", label)
+    assert len(figures) == 6
     for fig in figures:
         fig.canvas.draw()
         renderer = fig.canvas.get_renderer()
