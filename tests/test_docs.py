@@ -86,3 +86,29 @@ def test_ci_runs_the_quick_start_commands_exactly() -> None:
     ci = (REPO / ".ci" / "run").read_text().splitlines()
     for command in commands:
         assert command in ci, f".ci/run does not run the README's command {command!r}"
+
+
+def test_the_readmes_table_list_names_every_table_and_view_of_the_database() -> None:
+    """The README's "Tables:" paragraph names each table and view the database holds
+    (gpal.database.columns.TABLES, the source its descriptions come from)."""
+    from gpal.database.columns import TABLES
+
+    readme = (REPO / "README.md").read_text()
+    listed = readme[readme.index("\nTables: ") : readme.index("**The database is derived.**")]
+    missing = [name for name in TABLES if f"`{name}`" not in listed]
+    assert not missing, f"README's table list misses {missing}"
+
+
+def test_the_readmes_horizon_enum_is_the_default_studys_horizons_in_order() -> None:
+    """The README gives the values of `horizon_enum` for the default study: the horizons
+    the default config runs (and its validation), in the database's order."""
+    import yaml
+
+    from gpal.strategies.horizons import horizon_order
+
+    config = yaml.safe_load((REPO / "workflow" / "config.yaml").read_text())
+    horizons = {h for entry in config["strategies"].values() for h in entry["horizons"]}
+    readme = (REPO / "README.md").read_text()
+    stated = re.search(r"\(the default study's: ([^)]*)\)", readme)
+    assert stated, "README no longer states the default study's horizons"
+    assert stated.group(1).split(", ") == horizon_order(horizons)
