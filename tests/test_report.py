@@ -125,7 +125,11 @@ def test_update_readme_replaces_only_the_headline_block(tmp_path):
 
 
 def test_report_target_reruns_from_the_database_alone(report_run, tmp_path):
-    out = tmp_path / "again.md"
+    """`gpal report` on the run's database alone writes the run's report again, byte for
+    byte (into a folder of its own, under the same names, which the report cites)."""
+    again = tmp_path / "again"
+    again.mkdir()
+    out = again / "reproduction.md"
     subprocess.run(
         [
             sys.executable,
@@ -137,9 +141,9 @@ def test_report_target_reruns_from_the_database_alone(report_run, tmp_path):
             "--out",
             str(out),
             "--csv",
-            str(tmp_path / "again.csv"),
+            str(again / "reproduction.csv"),
             "--headline",
-            str(tmp_path / "again.txt"),
+            str(again / "reproduction_headline.txt"),
         ],
         cwd=report_run,
         check=True,

@@ -38,6 +38,8 @@ from workflow_runs import (
     trace_digest,
 )
 
+from gpal.config import plan
+
 pytestmark = [pytest.mark.slurm, pytest.mark.pipeline]
 
 PROFILE = "workflow/profiles/slurm"
@@ -103,14 +105,15 @@ def test_every_job_of_the_default_grid_fits_the_local_node(tmp_path):
     assert sum(rule.startswith("trial_") for rule, _, _ in jobs) == 192
     partition = os.environ.get("GPAL_SLURM_PARTITION") or "debug"
     config = yaml.safe_load((REPO / "workflow" / "config.yaml").read_text())
-    paper = config["trial"]["fit"]["mode"] == "paper"
     for rule, block, line in jobs:
         resources = dict(item.split("=", 1) for item in line.split(", "))
         assert int(resources["cpus_per_task"]) == 1, (rule, line)
         assert 1000 <= int(resources["mem_mb"]) <= 2000, (rule, line)
         assert resources["slurm_partition"] == partition, (rule, line)
         minutes = int(resources["runtime"])
-        if paper and rule.startswith("trial_") and "surface=townsend" in block:
+        trial = rule.startswith("trial_")
+        paper = trial and plan.fit_mode(config, rule.removeprefix("trial_")) == "paper"
+        if paper and "surface=townsend" in block:
             # 1301 samples with a fresh paper-mode fit at each: hours
             assert minutes >= 8 * 60, (rule, block, line)
         else:
