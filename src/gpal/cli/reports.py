@@ -20,7 +20,7 @@ from gpal.cli.common import (
 
 def cmd_plot(args: argparse.Namespace) -> None:
     from gpal.database.read import connect_read_only
-    from gpal.figures.style import plots as plotting
+    from gpal.figures import plots as plotting
 
     for out in args.out:
         check_figure(Path(out), "--out")
