@@ -4,6 +4,8 @@ tiny trials, plugins and the version (the real command, as a subprocess)."""
 from __future__ import annotations
 
 import json
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -183,3 +185,14 @@ def test_gpal_trial_takes_the_pipelines_fit_mode_and_says_which(tmp_path) -> Non
     first = next(line for line in done.stderr.splitlines() if "samples (" in line)
     assert first.endswith(f", fit mode {DEFAULT_MODE}")
     assert read_metadata(out)["gpal.trial_config"]["fit"]["mode"] == DEFAULT_MODE == "fast"
+
+
+def test_building_the_command_line_imports_no_torch_or_matplotlib() -> None:
+    """Every `gpal` command builds the whole parser first: a subcommand's parser that
+    imports torch or matplotlib (seconds) would slow every command, `gpal query` too."""
+    code = (
+        "import sys, gpal.cli; gpal.cli.build_parser(); "
+        "print(sorted(m for m in ('torch', 'gpytorch', 'matplotlib') if m in sys.modules))"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert done.stdout.strip() == "[]", done.stdout

@@ -237,12 +237,10 @@ def _add_dag(bench: Subcommands) -> None:
 
 
 def _add_animation(bench: Subcommands) -> None:
-    from gpal.figures.animate import MAX_FRAMES
-
     animation = bench.add_parser(
         "animation",
-        help=f"the CPU seconds of one `gpal animate` render ({MAX_FRAMES} frames): replay, "
-        "draw, encode",
+        help="the CPU seconds of one `gpal animate` render (at most "
+        "gpal.figures.animate.MAX_FRAMES frames): replay, draw, encode",
         epilog="e.g. gpal bench animation --database results/gpal.duckdb --surface parabola "
         "--strategy gpal",
     )
