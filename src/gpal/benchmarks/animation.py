@@ -11,9 +11,9 @@ has fewer samples), and records the CPU seconds of its three phases:
 
 CPU seconds are this process's user + system time (``time.process_time``: the machine
 may be shared, and wall time would count other jobs); ``process`` is the whole
-process's so far (``resource.getrusage``), imports and the database read included. The
-record names the machine: CPU model, cores, load average. Writes a Markdown page and a
-JSON record, and the GIF beside them (to look at)::
+process's so far (the same clock since the process started), imports and the database
+read included. The record names the machine: CPU model, cores, load average. Writes a
+Markdown page and a JSON record, and the GIF beside them (to look at)::
 
     gpal bench animation --database results/gpal.duckdb --surface parabola \\
         --strategy gpal --out results/benchmarks/animation.md
@@ -24,7 +24,6 @@ from __future__ import annotations
 import json
 import os
 import platform
-import resource
 import time
 from pathlib import Path
 
@@ -48,12 +47,6 @@ def cpu_model() -> str:
     return platform.processor() or platform.machine() or "unknown"
 
 
-def process_cpu_seconds() -> float:
-    """User + system CPU seconds of this process so far."""
-    usage = resource.getrusage(resource.RUSAGE_SELF)
-    return usage.ru_utime + usage.ru_stime
-
-
 def run(
     con: duckdb.DuckDBPyConnection,
     surface: str,
@@ -75,7 +68,7 @@ def run(
                   "seed": rendered.seed},
         "frames": rendered.frames,
         "cpu_seconds": {**{k: round(v, 2) for k, v in rendered.cpu_seconds.items()},
-                        "render": round(render, 2), "process": round(process_cpu_seconds(), 2)},
+                        "render": round(render, 2), "process": round(time.process_time(), 2)},
         "wall_seconds": round(wall, 2),
         "target": {"cpu_seconds": TARGET_SECONDS, "frames": MAX_FRAMES,
                    "met": (render <= TARGET_SECONDS) if full else None},

@@ -40,6 +40,7 @@ def mirror_dir(explicit: str | Path | None) -> Path | None:
 
 
 def sha256_of(path: Path) -> str:
+    """The SHA-256 of a file's bytes, as hex (read in chunks of ``CHUNK`` bytes)."""
     digest = hashlib.sha256()
     with open(path, "rb") as handle:
         while chunk := handle.read(CHUNK):

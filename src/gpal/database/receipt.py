@@ -12,27 +12,15 @@ describes its database (the file was deleted or changed since) is stale
 
 from __future__ import annotations
 
-import hashlib
 import json
 from collections.abc import Mapping
 from pathlib import Path
 
 import duckdb
 
+from gpal.data.raw import sha256_of
 from gpal.database.write import STORAGE_VERSION
 from gpal.files import write_text
-
-#: Bytes read at a time while hashing a database file.
-CHUNK = 1 << 20
-
-
-def file_sha256(path: Path) -> str:
-    """The SHA-256 of a file's bytes, as hex."""
-    digest = hashlib.sha256()
-    with Path(path).open("rb") as handle:
-        while chunk := handle.read(CHUNK):
-            digest.update(chunk)
-    return digest.hexdigest()
 
 
 def write_receipt(receipt: Path, database: Path, rows: Mapping[str, int]) -> None:
@@ -41,7 +29,7 @@ def write_receipt(receipt: Path, database: Path, rows: Mapping[str, int]) -> Non
     database = Path(database)
     record = {
         "database": str(database),
-        "sha256": file_sha256(database),
+        "sha256": sha256_of(database),
         "bytes": database.stat().st_size,
         "rows": dict(sorted(rows.items())),
         "storage_version": STORAGE_VERSION,
@@ -64,6 +52,6 @@ def receipt_problem(receipt: Path, database: Path) -> str | None:
         return f"{receipt} is not a database receipt"
     if not database.is_file():
         return f"{database} is missing"
-    if database.stat().st_size != size or file_sha256(database) != sha256:
+    if database.stat().st_size != size or sha256_of(database) != sha256:
         return f"{database} differs from the database its build wrote ({receipt})"
     return None
