@@ -10,7 +10,8 @@ from pathlib import Path
 import pytest
 from workflow_runs import TWO_TRIALS, TWO_TRIALS_RESULTS, copy_workflow, snakemake_env
 
-from gpal.benchmarks.grid import busy_cpu_seconds, readme_lines
+from gpal.benchmarks.grid import jobs_done, readme_lines
+from gpal.benchmarks.machine import busy_cpu_seconds
 from gpal.studies.readme_blocks import replace_block
 
 
@@ -58,9 +59,18 @@ def test_bench_grid_records_time_commit_mode_and_trials_of_a_clean_clone(tmp_pat
     assert record["seconds"] > 0 and "--configfile" in record["command"]
     assert record["cpu_seconds"] > 0  # the run's own process tree, trials included
     assert record["other_cpu_seconds"] >= 0
+    # the machine, calibrated before the run, and Snakemake's own CPU apart from its jobs
+    machine = record["machine"]
+    assert machine["cpu_model"] and machine["cores"] >= 1 and machine["calibration_seconds"] > 0
+    assert record["jobs"] >= 2  # the two trials, at least
+    assert 0 < record["snakemake_cpu_seconds"] < record["cpu_seconds"]
+    assert record["snakemake_cpu_seconds_per_job"] == pytest.approx(
+        record["snakemake_cpu_seconds"] / record["jobs"], abs=1e-3
+    )
     assert not (repo / "results").exists()  # the run happened in a clone
     text = readme.read_text()
     assert "- old" not in text and f"**{record['seconds']:.0f} s**" in text
+    assert machine["cpu_model"] in text and "calibration" in text
     assert text.endswith("<!-- speed:end -->\nend\n")
 
 
@@ -86,10 +96,22 @@ def test_readme_block_names_command_time_mode_and_commit(tmp_path: Path) -> None
     assert "(50% of the cores), so this is an upper bound" in shared
     (unknown,) = readme_lines({k: v for k, v in record.items() if k != "other_cpu_seconds"})
     assert "CPU use of other processes not measured" in unknown
+    assert "2 cores, CPU model not recorded" in line  # a record from before machines
+    machine = {"cpu_model": "AMD EPYC", "cores": 2, "calibration_seconds": 0.0712,
+               "calibration": "torch Cholesky + cholesky_inverse, n = 1000"}  # fmt: skip
+    (named,) = readme_lines(record | {"machine": machine})
+    assert "on AMD EPYC, 2 cores (calibration 0.0712 s: torch Cholesky" in named
     readme = tmp_path / "R.md"
     readme.write_text("<!-- speed:start -->\n<!-- speed:end -->\n")
     replace_block(readme, "speed", [line])
     assert readme.read_text() == f"<!-- speed:start -->\n- {line}\n<!-- speed:end -->\n"
+
+
+def test_jobs_done_reads_the_last_progress_line_of_the_log() -> None:
+    log = "Select jobs\n1 of 3 steps (33%) done\n...\n3 of 3 steps (100%) done\nComplete log"
+    assert jobs_done(log) == 3
+    assert jobs_done("1 of 1 step (100%) done\n") == 1
+    assert jobs_done("Nothing to be done.\n") == 0
 
 
 def test_busy_cpu_seconds_grows_while_this_process_computes() -> None:

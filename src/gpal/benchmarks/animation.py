@@ -23,28 +23,17 @@ from __future__ import annotations
 
 import json
 import os
-import platform
 import time
 from pathlib import Path
 
 import duckdb
 
+from gpal.benchmarks.machine import describe
 from gpal.figures.animate import MAX_FRAMES, animate_trial
 from gpal.files import write_text
 
 #: The target: CPU seconds for a render of :data:`gpal.figures.animate.MAX_FRAMES` frames.
 TARGET_SECONDS = 10.0
-
-
-def cpu_model() -> str:
-    """The CPU's model name (``/proc/cpuinfo``), else what ``platform`` knows."""
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or platform.machine() or "unknown"
 
 
 def run(
@@ -73,7 +62,7 @@ def run(
         "target": {"cpu_seconds": TARGET_SECONDS, "frames": MAX_FRAMES,
                    "met": (render <= TARGET_SECONDS) if full else None},
         "gif_bytes": out.with_suffix(".gif").stat().st_size,
-        "machine": {"cpu_model": cpu_model(), "cores": os.cpu_count(),
+        "machine": {**describe(),
                     "load_average_start": [round(v, 2) for v in load_start],
                     "load_average_end": [round(v, 2) for v in os.getloadavg()]},
     }  # fmt: skip

@@ -16,7 +16,6 @@ wall time), and writes a Markdown table and a CSV::
 from __future__ import annotations
 
 import os
-import platform
 import shutil
 import subprocess
 import sys
@@ -27,6 +26,7 @@ from pathlib import Path
 
 import pandas as pd
 
+from gpal.benchmarks.machine import busy_cpu_seconds, describe, machine_text
 from gpal.files import write_texts
 from gpal.studies.pages import markdown_table
 
@@ -46,19 +46,12 @@ def study_config(trials: int, results_dir: str) -> str:
     )
 
 
-def _busy_seconds() -> float:
-    """CPU seconds every process of the machine has used since boot (/proc/stat)."""
-    fields = Path("/proc/stat").read_text().splitlines()[0].split()[1:]
-    user, nice, system = (int(v) for v in fields[:3])
-    return (user + nice + system) / os.sysconf("SC_CLK_TCK")
-
-
 def plan_once(workflow: Path, trials: int) -> dict[str, float | int]:
     """Time one ``snakemake -n --quiet`` of a ``trials``-trial study in ``workflow``."""
     config = workflow / f"dag_{trials}.yaml"
     config.write_text(study_config(trials, f"results/dag_{trials}"))
     command = [sys.executable, "-m", "snakemake", "-n", "--quiet", "--configfile", config.name]
-    busy, start = _busy_seconds(), time.perf_counter()
+    busy, start = busy_cpu_seconds() or 0.0, time.perf_counter()
     proc = subprocess.Popen(
         command, cwd=workflow, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True
     )
@@ -70,7 +63,7 @@ def plan_once(workflow: Path, trials: int) -> dict[str, float | int]:
     if proc.returncode != 0:
         raise RuntimeError(f"snakemake -n of {trials} trials failed: {errors.strip()[-500:]}")
     cpu = usage.ru_utime + usage.ru_stime
-    others = max(0.0, _busy_seconds() - busy - cpu)
+    others = max(0.0, (busy_cpu_seconds() or 0.0) - busy - cpu)
     return {
         "trials": trials,
         "wall_s": round(wall, 2),
@@ -91,7 +84,7 @@ def run(repo: Path, out: Path, sizes: Sequence[int] = SIZES) -> pd.DataFrame:
         for trials in sorted(sizes):
             rows.append(plan_once(workflow, trials))
     table = pd.DataFrame(rows)
-    machine = f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores"
+    machine = machine_text(describe())
     text = (
         "# Planning time of a study: `snakemake -n --quiet`, N trials\n\n"
         f"{machine}; `other_cpu_share`: the other processes' share of the cores meanwhile "

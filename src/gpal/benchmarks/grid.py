@@ -6,13 +6,21 @@ and records the wall time with the commit, the fit mode and the trial count that
 run's database holds (in the run's results folder: ``results`` unless the config's
 ``results_dir`` says otherwise, e.g. ``results/followup``). The record (JSON) is what
 the speed report and the README's speed blocks are generated from, so every published
-grid time names its commit.
+grid time names its commit and its machine: the CPU model, the cores and a calibration
+figure measured before the run (:mod:`gpal.benchmarks.machine`), by which a reader
+scales the time to another machine.
+
+It also records the CPU time of Snakemake's own process, apart from its jobs: the
+scheduler's cost per job. Snakemake runs under a few lines of Python that write that
+process's ``getrusage(RUSAGE_SELF)`` to a file when it exits (:data:`OWN_CPU_WRAPPER`),
+so any commit's workflow can be measured, whatever its code.
 """
 
 from __future__ import annotations
 
 import json
 import os
+import re
 import resource
 import shutil
 import subprocess
@@ -26,6 +34,7 @@ from pathlib import Path
 import duckdb
 import yaml
 
+from gpal.benchmarks.machine import busy_cpu_seconds, describe, machine_text
 from gpal.data.raw import MIRROR_ENV
 from gpal.files import write_text
 
@@ -41,15 +50,27 @@ def _git(repo: Path, *args: str) -> str:
     return done.stdout.strip()
 
 
-def busy_cpu_seconds() -> float | None:
-    """CPU seconds the whole machine has been busy since boot (every state but idle and
-    I/O wait, from ``/proc/stat``); None where there is no ``/proc/stat``."""
-    try:
-        fields = Path("/proc/stat").read_text().splitlines()[0].split()[1:]
-    except OSError:
-        return None
-    user, nice, system, _idle, _iowait, irq, softirq, steal = map(int, fields[:8])
-    return (user + nice + system + irq + softirq + steal) / os.sysconf("SC_CLK_TCK")
+#: Runs ``snakemake ARGS`` in this Python (``python -c WRAPPER FILE ARGS``) and writes the
+#: CPU seconds (user + system) of Snakemake's own process, without its jobs, to FILE.
+OWN_CPU_WRAPPER = """
+import atexit, resource, runpy, sys
+out = sys.argv.pop(1)
+def record():
+    usage = resource.getrusage(resource.RUSAGE_SELF)
+    with open(out, "w") as f:
+        f.write(str(usage.ru_utime + usage.ru_stime))
+atexit.register(record)
+sys.argv = ["snakemake", *sys.argv[1:]]
+runpy.run_module("snakemake", run_name="__main__")
+"""
+#: Snakemake's progress line, e.g. "192 of 220 steps (87%) done".
+_STEPS_DONE = re.compile(r"(\d+) of (\d+) steps? \(\d+%\) done")
+
+
+def jobs_done(log: str) -> int:
+    """The number of jobs Snakemake's log says it finished (its last progress line)."""
+    counts = _STEPS_DONE.findall(log)
+    return int(counts[-1][0]) if counts else 0
 
 
 def children_cpu_seconds() -> float:
@@ -89,10 +110,17 @@ def run(
         if mirror:
             env["GPAL_RAW_MIRROR"] = mirror
         command = ["snakemake", f"-j{jobs}", *extra]
-        print(f"bench grid: {' '.join(command)} in a clone of {commit[:10]}", file=sys.stderr)
+        machine = describe(calibrate=True)  # before the run, on the same quiet cores
+        print(
+            f"bench grid: {' '.join(command)} in a clone of {commit[:10]} on "
+            f"{machine_text(machine)}",
+            file=sys.stderr,
+        )
+        scheduler_cpu = work / "snakemake_cpu_seconds"
+        wrapped = [sys.executable, "-c", OWN_CPU_WRAPPER, str(scheduler_cpu), *command[1:]]
         busy_before, own_before = busy_cpu_seconds(), children_cpu_seconds()
         started = time.perf_counter()
-        done = subprocess.run(command, cwd=clone, env=env, capture_output=True, text=True)
+        done = subprocess.run(wrapped, cwd=clone, env=env, capture_output=True, text=True)
         seconds = time.perf_counter() - started
         busy_after, own_cpu = busy_cpu_seconds(), children_cpu_seconds() - own_before
         other_cpu = None if busy_before is None else max(0.0, busy_after - busy_before - own_cpu)
@@ -108,6 +136,8 @@ def run(
         with duckdb.connect(str(database), read_only=True) as con:
             trials = con.execute("SELECT count(*) FROM trials").fetchone()[0]
             modes = con.execute("SELECT DISTINCT fit_mode FROM trials ORDER BY 1").fetchall()
+        snakemake_cpu = float(scheduler_cpu.read_text()) if scheduler_cpu.is_file() else None
+        jobs_run = jobs_done(done.stderr)
         record = {
             "seconds": round(seconds, 1),
             "commit": commit[:10] + ("+uncommitted" if dirty else ""),
@@ -116,7 +146,13 @@ def run(
             "command": " ".join(command),
             "results_dir": results_dir,
             "cores": os.cpu_count(),
+            "machine": machine,
             "cpu_seconds": round(own_cpu, 1),
+            "jobs": jobs_run,
+            "snakemake_cpu_seconds": None if snakemake_cpu is None else round(snakemake_cpu, 1),
+            "snakemake_cpu_seconds_per_job": (
+                round(snakemake_cpu / jobs_run, 3) if snakemake_cpu and jobs_run else None
+            ),
             "other_cpu_seconds": None if other_cpu is None else round(other_cpu, 1),
             "date": datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC"),
         }
@@ -146,6 +182,14 @@ def sharing_text(record: dict) -> str:
     )
 
 
+def machine_of(record: dict) -> str:
+    """The record's machine in words (a record from before machines were recorded
+    names its cores only)."""
+    if "machine" in record:
+        return machine_text(record["machine"])
+    return f"{record['cores']} cores, CPU model not recorded"
+
+
 def readme_lines(record: dict) -> list[str]:
     """The README's speed block, from a record."""
     return [
@@ -153,6 +197,6 @@ def readme_lines(record: dict) -> list[str]:
         "fresh clone: "
         f"**{record['seconds']:.0f} s** ({record['seconds'] / 60:.1f} min) for "
         f"{record['trials']} trials, GP fit mode {record['fit_mode']}, on "
-        f"{record['cores']} cores; {sharing_text(record)} (commit {record['commit']}, "
+        f"{machine_of(record)}; {sharing_text(record)} (commit {record['commit']}, "
         f"{record['date']}; `gpal bench grid`).",
     ]

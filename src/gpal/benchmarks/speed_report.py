@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import pandas as pd
 
+from gpal.benchmarks.machine import machine_text
 from gpal.benchmarks.speed_analysis import TrialRun
 from gpal.studies.pages import figure_line, markdown_table
 
@@ -36,7 +37,7 @@ def markdown(report: dict, table: pd.DataFrame, figure: str) -> str:
         "# gpal speed benchmark",
         "",
         f"Commit `{env['git_commit']}`, Python {env['python']}, torch {env['torch']}, "
-        f"{env['cpu_count']} CPUs, one torch thread per job; load average at start "
+        f"{machine_text(env)}, one torch thread per job; load average at start "
         f"{', '.join(f'{v:.2f}' for v in env['load_average_start'])}, at end "
         f"{', '.join(f'{v:.2f}' for v in report['load_average_end'])} "
         "(the machine may be shared: timings include any contention).",

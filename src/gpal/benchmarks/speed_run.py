@@ -34,7 +34,6 @@ from __future__ import annotations
 
 import json
 import os
-import platform
 import subprocess
 import sys
 import tempfile
@@ -45,6 +44,7 @@ from pathlib import Path
 
 import pandas as pd
 
+from gpal.benchmarks.machine import describe
 from gpal.benchmarks.speed_analysis import (
     TrialRun,
     equivalence,
@@ -137,9 +137,7 @@ def environment() -> dict[str, object]:
     from gpal.traces.storage import git_commit, library_versions
 
     return {
-        "python": platform.python_version(),
-        "machine": platform.machine(),
-        "cpu_count": os.cpu_count(),
+        **describe(),
         "torch_threads_in_jobs": 1,
         "load_average_start": list(os.getloadavg()),
         "git_commit": git_commit(),

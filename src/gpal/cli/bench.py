@@ -43,7 +43,12 @@ def cmd_bench_grid(args: argparse.Namespace) -> None:
     except GridBenchError as err:
         fail(str(err))
     write_record(record, out)
-    print(f"bench grid: {record['seconds']} s, {record['trials']} trials -> {out}", file=sys.stderr)
+    print(
+        f"bench grid: {record['seconds']} s, {record['trials']} trials, {record['cpu_seconds']} "
+        f"CPU s in all, Snakemake's own {record['snakemake_cpu_seconds']} CPU s for "
+        f"{record['jobs']} jobs ({record['snakemake_cpu_seconds_per_job']} s a job) -> {out}",
+        file=sys.stderr,
+    )
     if args.update_readme:
         replace_block(Path(args.update_readme), args.block, readme_lines(record))
 
