@@ -120,7 +120,7 @@ def refit_with_optimizer_class(
     return raw
 
 
-def _median_seconds(
+def median_seconds(
     functions: dict[str, Callable[[], object]], min_run_seconds: float
 ) -> dict[str, float]:
     """Median seconds per call of each function, timed in :data:`ROUNDS` interleaved rounds
@@ -173,7 +173,7 @@ def measure(n: int, min_run_seconds: float = MIN_RUN_SECONDS) -> dict[str, float
         "refit_ms": refit,
         "refit_optimizer_class_ms": refit_optimizer_class,
     }
-    seconds = _median_seconds(functions, min_run_seconds)
+    seconds = median_seconds(functions, min_run_seconds)
     times = {
         name: (1e3 if name.endswith("_ms") else 1e6) * value for name, value in seconds.items()
     }

@@ -43,6 +43,18 @@ def busy_cpu_seconds() -> float | None:
     return (user + nice + system + irq + softirq + steal) / os.sysconf("SC_CLK_TCK")
 
 
+def covariance_matrix(n: int, seed: int = 0):  # -> torch.Tensor
+    """An n x n RBF covariance matrix (lengthscale 0.2, noise 0.01) of n uniform random
+    points in the unit square, float64: the kind of matrix a refit factors."""
+    import torch
+
+    generator = torch.Generator().manual_seed(seed)
+    x = torch.rand(n, 2, generator=generator, dtype=torch.float64)
+    k = torch.exp(-0.5 * torch.cdist(x, x).square() / 0.2**2)
+    k.diagonal().add_(1e-2)
+    return k
+
+
 def calibration_seconds(n: int = CALIBRATION_N, repeats: int = CALIBRATION_REPEATS) -> float:
     """Median wall seconds of one Cholesky factorisation and ``cholesky_inverse`` of an
     n x n covariance matrix in float64 on one thread, through torch (the calls a refit
@@ -52,10 +64,7 @@ def calibration_seconds(n: int = CALIBRATION_N, repeats: int = CALIBRATION_REPEA
     threads = torch.get_num_threads()
     torch.set_num_threads(1)
     try:
-        generator = torch.Generator().manual_seed(0)
-        x = torch.rand(n, 2, generator=generator, dtype=torch.float64)
-        k = torch.exp(-0.5 * torch.cdist(x, x).square() / 0.2**2)
-        k.diagonal().add_(1e-2)
+        k = covariance_matrix(n)
         times = []
         for repeat in range(repeats + 1):
             started = time.perf_counter()

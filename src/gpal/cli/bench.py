@@ -100,6 +100,17 @@ def cmd_bench_gradient(args: argparse.Namespace) -> None:
     print(f"bench gradient: {len(table)} sizes -> {args.out}", file=sys.stderr)
 
 
+def cmd_bench_lapack(args: argparse.Namespace) -> None:
+    """Time the refit's LAPACK calls through torch and SciPy, and a dense refit's
+    iteration against them; write the page."""
+    from gpal.benchmarks.lapack import markdown, run
+
+    check_writable(args.out)
+    record = run(args.out)
+    print(markdown(record))
+    print(f"bench lapack: -> {args.out} (and .json)", file=sys.stderr)
+
+
 def cmd_bench_dag(args: argparse.Namespace) -> None:
     """Time Snakemake's planning of studies of several sizes; write the table."""
     from gpal.benchmarks.dag import SIZES, run
@@ -224,6 +235,21 @@ def _add_gradient(bench: Subcommands) -> None:
     gradient.set_defaults(func=cmd_bench_gradient)
 
 
+def _add_lapack(bench: Subcommands) -> None:
+    lapack = bench.add_parser(
+        "lapack",
+        help="the refit's Cholesky + inverse through torch (MKL) and SciPy (OpenBLAS), and "
+        "a dense refit's Adam iteration against those calls alone",
+    )
+    lapack.add_argument(
+        "--out",
+        type=Path,
+        default=Path("results/benchmarks/lapack.md"),
+        help="Markdown page to write (and its .json beside it)",
+    )
+    lapack.set_defaults(func=cmd_bench_lapack)
+
+
 def _add_dag(bench: Subcommands) -> None:
     dag = bench.add_parser(
         "dag", help="how long `snakemake -n` takes to plan a study of N trials (the trial cap)"
@@ -277,5 +303,6 @@ def add_bench(sub: Subcommands) -> None:
     _add_speed(kinds)
     _add_compare_fit_modes(kinds)
     _add_gradient(kinds)
+    _add_lapack(kinds)
     _add_dag(kinds)
     _add_animation(kinds)
