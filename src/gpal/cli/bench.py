@@ -111,6 +111,18 @@ def cmd_bench_lapack(args: argparse.Namespace) -> None:
     print(f"bench lapack: -> {args.out} (and .json)", file=sys.stderr)
 
 
+def cmd_bench_startup(args: argparse.Namespace) -> None:
+    """Time a trial process outside its loop against `import torch, gpytorch`; write it."""
+    from gpal.benchmarks.startup import markdown, run
+
+    check_writable(args.out)
+    if args.surface_file is not None and not args.surface_file.is_file():
+        fail(f"--surface-file {args.surface_file} does not exist: build it or leave it out")
+    record = run(args.out, args.surface_file, args.repeats)
+    print(markdown(record))
+    print(f"bench startup: -> {args.out} (and .json)", file=sys.stderr)
+
+
 def cmd_bench_dag(args: argparse.Namespace) -> None:
     """Time Snakemake's planning of studies of several sizes; write the table."""
     from gpal.benchmarks.dag import SIZES, run
@@ -250,6 +262,27 @@ def _add_lapack(bench: Subcommands) -> None:
     lapack.set_defaults(func=cmd_bench_lapack)
 
 
+def _add_startup(bench: Subcommands) -> None:
+    startup = bench.add_parser(
+        "startup",
+        help="a trial process's CPU outside its loop against `import torch, gpytorch`",
+    )
+    startup.add_argument(
+        "--out",
+        type=Path,
+        default=Path("results/benchmarks/startup.md"),
+        help="Markdown page to write (and its .json beside it)",
+    )
+    startup.add_argument(
+        "--surface-file",
+        type=Path,
+        help="the parabola's gridded surface, read as a pipeline job reads it (default: "
+        "built by the trial)",
+    )
+    startup.add_argument("--repeats", type=int, default=3, help="runs of each command")
+    startup.set_defaults(func=cmd_bench_startup)
+
+
 def _add_dag(bench: Subcommands) -> None:
     dag = bench.add_parser(
         "dag", help="how long `snakemake -n` takes to plan a study of N trials (the trial cap)"
@@ -304,5 +337,6 @@ def add_bench(sub: Subcommands) -> None:
     _add_compare_fit_modes(kinds)
     _add_gradient(kinds)
     _add_lapack(kinds)
+    _add_startup(kinds)
     _add_dag(kinds)
     _add_animation(kinds)
