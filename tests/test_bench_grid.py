@@ -63,6 +63,9 @@ def test_bench_grid_records_time_commit_mode_and_trials_of_a_clean_clone(tmp_pat
     machine = record["machine"]
     assert machine["cpu_model"] and machine["cores"] >= 1 and machine["calibration_seconds"] > 0
     assert record["jobs"] >= 2  # the two trials, at least
+    assert 0 < record["loop_cpu_seconds"] < record["cpu_seconds"]
+    share = record["loop_cpu_seconds"] / record["cpu_seconds"]
+    assert record["loop_share"] == pytest.approx(share, abs=0.01)
     assert 0 < record["snakemake_cpu_seconds"] < record["cpu_seconds"]
     assert record["snakemake_cpu_seconds_per_job"] == pytest.approx(
         record["snakemake_cpu_seconds"] / record["jobs"], abs=1e-3

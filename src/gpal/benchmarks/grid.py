@@ -10,10 +10,11 @@ grid time names its commit and its machine: the CPU model, the cores and a calib
 figure measured before the run (:mod:`gpal.benchmarks.machine`), by which a reader
 scales the time to another machine.
 
-It also records the CPU time of Snakemake's own process, apart from its jobs: the
-scheduler's cost per job. Snakemake runs under a few lines of Python that write that
-process's ``getrusage(RUSAGE_SELF)`` to a file when it exits (:data:`OWN_CPU_WRAPPER`),
-so any commit's workflow can be measured, whatever its code.
+It also records the CPU time of Snakemake's own process, apart from its jobs (the
+scheduler's cost per job), and the trial loops' share of the run's CPU time (the
+database's ``trials.loop_cpu_seconds``, summed). Snakemake runs under a few lines of
+Python that write that process's ``getrusage(RUSAGE_SELF)`` to a file when it exits
+(:data:`OWN_CPU_WRAPPER`), so any commit's workflow can be measured, whatever its code.
 """
 
 from __future__ import annotations
@@ -71,6 +72,15 @@ def jobs_done(log: str) -> int:
     """The number of jobs Snakemake's log says it finished (its last progress line)."""
     counts = _STEPS_DONE.findall(log)
     return int(counts[-1][0]) if counts else 0
+
+
+def loop_cpu_seconds(con: duckdb.DuckDBPyConnection) -> float | None:
+    """CPU seconds of every trial's loop in a run's database (None where its trials
+    table does not record them)."""
+    try:
+        return con.execute("SELECT sum(loop_cpu_seconds) FROM trials").fetchone()[0]
+    except duckdb.Error:
+        return None
 
 
 def children_cpu_seconds() -> float:
@@ -136,6 +146,7 @@ def run(
         with duckdb.connect(str(database), read_only=True) as con:
             trials = con.execute("SELECT count(*) FROM trials").fetchone()[0]
             modes = con.execute("SELECT DISTINCT fit_mode FROM trials ORDER BY 1").fetchall()
+            loops = loop_cpu_seconds(con)
         snakemake_cpu = float(scheduler_cpu.read_text()) if scheduler_cpu.is_file() else None
         jobs_run = jobs_done(done.stderr)
         record = {
@@ -154,6 +165,8 @@ def run(
                 round(snakemake_cpu / jobs_run, 3) if snakemake_cpu and jobs_run else None
             ),
             "other_cpu_seconds": None if other_cpu is None else round(other_cpu, 1),
+            "loop_cpu_seconds": None if loops is None else round(loops, 1),
+            "loop_share": None if loops is None or not own_cpu else round(loops / own_cpu, 3),
             "date": datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC"),
         }
         if keep is not None:
