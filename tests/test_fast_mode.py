@@ -24,7 +24,14 @@ from gpal.benchmarks.gradient import refit_with_optimizer_class
 from gpal.data.surfaces import Surface
 from gpal.gp.fit import NegativeLogLikelihood, adam_fit, train
 from gpal.gp.learner import Learner
-from gpal.gp.model import DTYPE, default_raw_vector, load_raw_vector, new_model, raw_vector
+from gpal.gp.model import (
+    DTYPE,
+    default_raw_vector,
+    hyperparameters,
+    load_raw_vector,
+    new_model,
+    raw_vector,
+)
 from gpal.gp.posterior import GridPosterior
 from gpal.gp.schedule import FitSettings, due_for_refit
 from gpal.traces.schema import TIMING_COLUMNS
@@ -195,8 +202,8 @@ def test_incremental_posterior_equals_from_scratch_at_the_end_of_a_fast_run(
     learner = Learner(tiny.grid.coords, capacity=100, settings=settings)  # no final refit
     refits = [learner.update(cells[:n], y[:n]).refit for n in range(3, len(cells) + 1)]
     assert refits[-4:] == [False] * 4  # the last models were exact appends
-    assert learner.model is not None and learner.posterior is not None
-    scratch = GridPosterior(learner.model, torch.as_tensor(tiny.grid.coords), 100)
+    assert learner.raw is not None and learner.posterior is not None
+    scratch = GridPosterior(learner.raw, torch.as_tensor(tiny.grid.coords), 100)
     scratch.reset(cells, y)
     grown = learner.posterior
     assert grown.cells == scratch.cells
@@ -208,7 +215,7 @@ def test_incremental_posterior_equals_from_scratch_at_the_end_of_a_fast_run(
     )
 
 
-def test_a_refit_loads_the_fitted_values_into_the_model() -> None:
+def test_a_refit_keeps_the_fitted_raw_vector_and_records_its_hyperparameters() -> None:
     x, y = _data(8, seed=2)
     learner = Learner(x.numpy(), capacity=8, settings=FitSettings(mode="fast", iterations=7))
     record = learner.update(list(range(8)), y.numpy())
@@ -216,8 +223,8 @@ def test_a_refit_loads_the_fitted_values_into_the_model() -> None:
     model = new_model(x, y)
     load_raw_vector(model, raw)
     assert record.refit
-    assert learner.model is not None
-    np.testing.assert_allclose(raw_vector(learner.model).numpy(), raw.numpy(), atol=1e-12)
+    assert learner.raw is not None and torch.equal(learner.raw, raw)
+    assert record.hyperparameters == hyperparameters(model)
 
 
 def test_validate_end_to_end_on_traces(
@@ -321,3 +328,22 @@ def test_grid_section_reports_the_measured_time_and_its_notes(tmp_path: Path) ->
         speed_report.grid_lines(speed_analysis.read_grid_seconds(record))
     )
     assert "Not measured" in "\n".join(speed_report.grid_lines(None))
+
+
+def test_a_fast_mode_trial_imports_no_sympy() -> None:
+    """A fast-mode trial builds no GPyTorch ScaleKernel, whose construction calls
+    torch.broadcast_shapes and so imports SymPy (a large share of a trial's start-up)."""
+    code = (
+        "import sys\n"
+        "from gpal.data.surfaces import build_surface, load_catalog\n"
+        "from gpal.gp.schedule import FitSettings\n"
+        "from gpal.trial.simulate import TrialConfig, run_trial\n"
+        "surface = build_surface(load_catalog()['parabola'])\n"
+        "config = TrialConfig(surface='parabola', strategy='gpal', horizon='1', seed=0,\n"
+        "                     budget_samples=14, fit=FitSettings(mode='fast', iterations=3))\n"
+        "assert len(run_trial(surface, config)) == 14\n"
+        "print(sorted(m for m in ('sympy', 'torch.fx.experimental.symbolic_shapes')"
+        " if m in sys.modules))\n"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert done.stdout.strip() == "[]", done.stdout

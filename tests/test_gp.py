@@ -10,7 +10,16 @@ import torch
 from gpal.data.grid import Grid
 from gpal.gp.fit import train
 from gpal.gp.learner import Learner
-from gpal.gp.model import DTYPE, MIN_NOISE, hyperparameters, new_model
+from gpal.gp.model import (
+    DTYPE,
+    MIN_NOISE,
+    default_raw_vector,
+    hyperparameters,
+    hyperparameters_from_raw,
+    load_raw_vector,
+    new_model,
+    raw_vector,
+)
 from gpal.gp.posterior import GridPosterior
 from gpal.gp.schedule import FitSettings
 
@@ -32,10 +41,42 @@ def model() -> gpytorch.models.ExactGP:
 
 @pytest.fixture(scope="module")
 def posterior(model: gpytorch.models.ExactGP) -> GridPosterior:
-    p = GridPosterior(model, GRID_X, capacity=len(CELLS))
+    p = GridPosterior.of_model(model, GRID_X, capacity=len(CELLS))
     p.reset(CELLS, Y)
     assert p.jitter == 0.0  # the comparisons below assume the plain Cholesky
     return p
+
+
+def _random_raw_vectors(count: int) -> list[torch.Tensor]:
+    generator = torch.Generator().manual_seed(3)
+    return [4 * torch.rand(5, generator=generator, dtype=DTYPE) - 2 for _ in range(count)]
+
+
+def test_the_default_raw_vector_is_that_of_a_fresh_gpytorch_model() -> None:
+    fresh = new_model(GRID_X[:2], torch.zeros(2, dtype=DTYPE))
+    assert torch.equal(default_raw_vector(), raw_vector(fresh))
+
+
+def test_hyperparameters_of_a_raw_vector_are_those_of_a_model_holding_it_bit_for_bit() -> None:
+    model = new_model(GRID_X[CELLS], torch.as_tensor(Y, dtype=DTYPE))
+    for raw in [default_raw_vector(), *_random_raw_vectors(50)]:
+        load_raw_vector(model, raw)
+        assert hyperparameters_from_raw(raw) == hyperparameters(model)
+
+
+def test_the_posterior_covariances_are_the_model_kernel_s_bit_for_bit() -> None:
+    model = new_model(GRID_X[CELLS], torch.as_tensor(Y, dtype=DTYPE))
+    for raw in _random_raw_vectors(20):
+        load_raw_vector(model, raw)
+        posterior = GridPosterior(raw, GRID_X, capacity=len(CELLS))
+        with torch.no_grad():
+            kernel = model.covar_module
+            assert torch.equal(posterior.prior_var, kernel(GRID_X, diag=True))
+            for cells in ([3], CELLS[:5], CELLS):
+                expected = kernel.forward(GRID_X[cells], GRID_X)
+                assert torch.equal(posterior.cross_covariance(cells), expected)
+        assert posterior.noise == hyperparameters(model).noise
+        assert posterior.constant == hyperparameters(model).constant
 
 
 def test_model_is_float64_with_noise_floor(model: gpytorch.models.ExactGP) -> None:
@@ -62,7 +103,7 @@ def test_posterior_equals_gpytorch_predictive(
 def test_incremental_add_equals_reset(
     model: gpytorch.models.ExactGP, posterior: GridPosterior, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    grown = GridPosterior(model, GRID_X, capacity=len(CELLS))
+    grown = GridPosterior.of_model(model, GRID_X, capacity=len(CELLS))
     grown.reset(CELLS[:4], Y[:4])
 
     def no_fallback(*args: object) -> None:
@@ -86,7 +127,7 @@ def test_loo_residuals_equal_brute_force_refits(
     brute = []
     for i in range(len(CELLS)):
         keep = [j for j in range(len(CELLS)) if j != i]
-        p = GridPosterior(model, GRID_X, capacity=len(CELLS))
+        p = GridPosterior.of_model(model, GRID_X, capacity=len(CELLS))
         p.reset([CELLS[j] for j in keep], Y[keep])
         brute.append(Y[i] - p.mean[CELLS[i]])
     np.testing.assert_allclose(posterior.loo_residuals(), brute, rtol=0, atol=1e-8)
@@ -107,10 +148,10 @@ def test_nll_equals_gpytorch_exact_mll(
 
 def test_training_lowers_the_nll() -> None:
     untrained = new_model(GRID_X[CELLS], torch.as_tensor(Y, dtype=DTYPE))
-    before = GridPosterior(untrained, GRID_X, len(CELLS))
+    before = GridPosterior.of_model(untrained, GRID_X, len(CELLS))
     before.reset(CELLS, Y)
     train(untrained, iterations=30, lr=0.1)
-    after = GridPosterior(untrained, GRID_X, len(CELLS))
+    after = GridPosterior.of_model(untrained, GRID_X, len(CELLS))
     after.reset(CELLS, Y)
     assert after.neg_log_marginal_likelihood() < before.neg_log_marginal_likelihood()
 
@@ -148,8 +189,8 @@ def test_fast_mode_between_refits_is_an_exact_update() -> None:
     learner = Learner(GRID.coords, len(CELLS), settings)
     for n in range(6, 9):
         record = learner.update(CELLS[:n], Y[:n])
-    assert learner.model is not None and learner.posterior is not None
-    exact = GridPosterior(learner.model, GRID_X, len(CELLS))
+    assert learner.raw is not None and learner.posterior is not None
+    exact = GridPosterior(learner.raw, GRID_X, len(CELLS))
     exact.reset(CELLS[:8], Y[:8])
     np.testing.assert_allclose(learner.posterior.mean, exact.mean, atol=1e-10)
     np.testing.assert_allclose(learner.posterior.variance, exact.variance, atol=1e-10)

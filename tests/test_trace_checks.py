@@ -55,7 +55,7 @@ def test_singular_kernel_matrix_is_rescued_by_jitter() -> None:
     plain = torch.linalg.cholesky_ex(k_xx + noise * torch.eye(len(cells), dtype=DTYPE))
     assert int(plain.info) != 0  # the premise: without jitter it fails
 
-    posterior = GridPosterior(model, x, capacity=len(cells))
+    posterior = GridPosterior.of_model(model, x, capacity=len(cells))
     posterior.reset(cells, y)
     assert posterior.jitter > 0
     assert np.isfinite(posterior.mean).all() and np.isfinite(posterior.variance).all()

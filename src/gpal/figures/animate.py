@@ -34,7 +34,7 @@ from gpal.figures.frames import Trial, draw_frames, write_gif
 from gpal.figures.plots import example_trial, trial_rows
 from gpal.figures.style import field_of
 from gpal.files import write_text
-from gpal.gp.model import DTYPE, new_model
+from gpal.gp.model import DTYPE, new_model, raw_vector
 from gpal.gp.posterior import GridPosterior
 
 HYPERPARAMETERS = ("constant", "outputscale", "lengthscale1", "lengthscale2", "noise")
@@ -98,11 +98,11 @@ def _replay(trace: pd.DataFrame, coords: np.ndarray, steps: list[int]) -> list[F
         values = tuple(float(row[name]) for name in HYPERPARAMETERS)
         n = step + 1
         if posterior is None or values != current or posterior.n > n:
-            model = _model_with(values)
+            raw = raw_vector(_model_with(values))
             if posterior is None:
-                posterior = GridPosterior(model, grid_x, len(trace))
+                posterior = GridPosterior(raw, grid_x, len(trace))
             else:
-                posterior.set_model(model)
+                posterior.set_raw(raw)
             posterior.reset([int(c) for c in cells[:n]], y[:n])
             current = values
         else:

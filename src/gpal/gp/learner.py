@@ -11,11 +11,9 @@ import torch
 from gpal.gp.fit import NegativeLogLikelihood, adam_fit, train
 from gpal.gp.model import (
     DTYPE,
-    ExactGPModel,
     Hyperparameters,
     default_raw_vector,
-    hyperparameters,
-    load_raw_vector,
+    hyperparameters_from_raw,
     new_model,
     raw_vector,
 )
@@ -35,31 +33,32 @@ class FitRecord:
 
 
 class Learner:
-    """Keeps the GP posterior current as samples arrive, under the chosen fit mode."""
+    """Keeps the GP posterior current as samples arrive, under the chosen fit mode.
+
+    ``raw`` is the raw vector (:data:`gpal.gp.model.RAW_NAMES`) of the current
+    hyperparameters. Paper mode trains a GPyTorch model at every sample and reads it
+    from the model; fast mode fits the raw vector itself and builds no model.
+    """
 
     def __init__(self, grid_coords: np.ndarray, capacity: int, settings: FitSettings) -> None:
         self.grid_x = torch.as_tensor(grid_coords, dtype=DTYPE)
         self.capacity = capacity
         self.settings = settings
-        self.model: ExactGPModel | None = None
+        self.raw: torch.Tensor | None = None
         self.posterior: GridPosterior | None = None
         self._n_at_refit: int | None = None
-        self._default_raw = default_raw_vector()
 
-    def _fit_paper(self, x: torch.Tensor, y: torch.Tensor) -> None:
-        self.model = new_model(x, y)
-        train(self.model, self.settings.iterations, self.settings.lr)
+    def _fit_paper(self, x: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
+        model = new_model(x, y)
+        train(model, self.settings.iterations, self.settings.lr)
+        return raw_vector(model)
 
-    def _fit_fast(self, x: torch.Tensor, y: torch.Tensor) -> None:
-        if self.model is None:
-            self.model = new_model(x, y)
-        warm = self.settings.warm_iterations > 0 and self._n_at_refit is not None
-        start = raw_vector(self.model) if warm else self._default_raw
+    def _fit_fast(self, x: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
+        warm = self.settings.warm_iterations > 0 and self.raw is not None
+        start = self.raw if warm else default_raw_vector()
+        assert start is not None
         iterations = self.settings.warm_iterations if warm else self.settings.iterations
-        raw = adam_fit(NegativeLogLikelihood(x, y), start, iterations, self.settings.lr)
-        self.model.set_train_data(x, y, strict=False)
-        load_raw_vector(self.model, raw)
-        self.model.eval()
+        return adam_fit(NegativeLogLikelihood(x, y), start, iterations, self.settings.lr)
 
     def update(self, cells: list[int], y: np.ndarray) -> FitRecord:
         """Bring the posterior up to date with all ``cells`` observed as ``y``."""
@@ -69,23 +68,20 @@ class Learner:
         if refit:
             x_train = self.grid_x[torch.as_tensor(cells)]
             y_train = torch.tensor(np.asarray(y, dtype=np.float64))
-            if self.settings.mode == "paper":
-                self._fit_paper(x_train, y_train)
-            else:
-                self._fit_fast(x_train, y_train)
-            assert self.model is not None
+            fit = self._fit_paper if self.settings.mode == "paper" else self._fit_fast
+            self.raw = fit(x_train, y_train)
             if self.posterior is None:
-                self.posterior = GridPosterior(self.model, self.grid_x, self.capacity)
+                self.posterior = GridPosterior(self.raw, self.grid_x, self.capacity)
             else:
-                self.posterior.set_model(self.model)
+                self.posterior.set_raw(self.raw)
             self.posterior.reset(cells, y)
             self._n_at_refit = n
         else:
             assert self.posterior is not None
             self.posterior.add(cells[-1], float(y[-1]), y)
-        assert self.model is not None and self.posterior is not None
+        assert self.raw is not None and self.posterior is not None
         return FitRecord(
-            hyperparameters=hyperparameters(self.model),
+            hyperparameters=hyperparameters_from_raw(self.raw),
             refit=refit,
             seconds=time.perf_counter() - start,
             jitter=self.posterior.jitter,

@@ -3,7 +3,14 @@
 GPyTorch ``ExactGP`` with a ``ConstantMean``, ``ScaleKernel(RBFKernel(ard_num_dims=2))``
 and a ``GaussianLikelihood`` with noise >= :data:`MIN_NOISE`, in float64. A raw vector
 holds the five unconstrained parameters in :data:`RAW_NAMES` order: the form in which
-the fast fit optimises them.
+the fast fit optimises them, and all that the grid posterior needs.
+
+Fast mode never builds the model object: :func:`hyperparameters_from_raw` applies the
+model's GPyTorch constraints to a raw vector, and :data:`DEFAULT_RAW` holds GPyTorch's
+initial values. Building a ``ScaleKernel`` calls ``torch.broadcast_shapes``, whose first
+call imports ``torch.fx.experimental.symbolic_shapes`` and SymPy, which costs a trial
+process a large part of its start-up (``gpal bench startup`` measures it). Tests check
+both against a model built by :func:`new_model`, bit for bit.
 """
 
 from __future__ import annotations
@@ -12,12 +19,19 @@ from dataclasses import dataclass
 
 import gpytorch
 import torch
-from gpytorch.constraints import GreaterThan
+from gpytorch.constraints import GreaterThan, Positive
 
 DTYPE = torch.float64
 MIN_NOISE = 1e-4
 #: Order of the unconstrained ("raw") parameters in a raw vector.
 RAW_NAMES = ("constant", "raw_outputscale", "raw_lengthscale1", "raw_lengthscale2", "raw_noise")
+#: GPyTorch's initial raw values, where every paper fit starts: each of the model's raw
+#: parameters is created as zeros (tests check this against a fresh :func:`new_model`).
+DEFAULT_RAW = (0.0, 0.0, 0.0, 0.0, 0.0)
+#: The model's constraints, as GPyTorch defines them: the output scale and the
+#: lengthscales positive (softplus), the noise at least MIN_NOISE.
+POSITIVE = Positive().to(DTYPE)
+NOISE_CONSTRAINT = GreaterThan(MIN_NOISE).to(DTYPE)
 
 
 class ExactGPModel(gpytorch.models.ExactGP):
@@ -37,6 +51,7 @@ class ExactGPModel(gpytorch.models.ExactGP):
 def new_model(x: torch.Tensor, y: torch.Tensor) -> ExactGPModel:
     """A fresh model with GPyTorch's default initial hyperparameters."""
     likelihood = gpytorch.likelihoods.GaussianLikelihood(noise_constraint=GreaterThan(MIN_NOISE))
+    # the default constraints of ScaleKernel and RBFKernel are Positive(), as POSITIVE
     return ExactGPModel(x, y, likelihood).to(DTYPE)
 
 
@@ -91,5 +106,26 @@ def load_raw_vector(model: ExactGPModel, raw: torch.Tensor) -> None:
 
 def default_raw_vector() -> torch.Tensor:
     """The raw vector of a fresh model (GPyTorch's defaults), where every paper fit starts."""
-    empty = torch.zeros(1, 2, dtype=DTYPE)
-    return raw_vector(new_model(empty, torch.zeros(1, dtype=DTYPE)))
+    return torch.tensor(DEFAULT_RAW, dtype=DTYPE)
+
+
+def constrained(raw: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """(outputscale, lengthscale, noise) of a raw vector as the model's tensors: each raw
+    part in the shape of the model's parameter, through the model's constraint."""
+    outputscale = POSITIVE.transform(raw[1].reshape(()).clone())
+    lengthscale = POSITIVE.transform(raw[2:4].reshape(1, 2).clone())
+    noise = NOISE_CONSTRAINT.transform(raw[4].reshape(1).clone())
+    return outputscale, lengthscale, noise
+
+
+def hyperparameters_from_raw(raw: torch.Tensor) -> Hyperparameters:
+    """The hyperparameters of a model holding ``raw`` (:func:`hyperparameters` of it after
+    :func:`load_raw_vector`, bit for bit), without building the model."""
+    outputscale, lengthscale, noise = constrained(raw)
+    return Hyperparameters(
+        constant=float(raw[0]),
+        outputscale=float(outputscale),
+        lengthscale1=float(lengthscale[0, 0]),
+        lengthscale2=float(lengthscale[0, 1]),
+        noise=float(noise[0]),
+    )

@@ -9,9 +9,11 @@ holds it for fixed hyperparameters in the Cholesky form
 
 and can append one sample in O(n N) (one new row of L^{-1} and of V), which GPyTorch's
 fantasy models cannot do for the predictive variance at N points. The covariances
-themselves always come from the GPyTorch kernel (only the n rows K_X* are evaluated,
-never the N x N grid matrix); a test checks the result against GPyTorch's own
-predictive distribution.
+themselves always come from GPyTorch's ``RBFKernel`` (only the n rows K_X* are
+evaluated, never the N x N grid matrix), times the output scale as ``ScaleKernel``
+multiplies it; the hyperparameters come as a raw vector (:mod:`gpal.gp.model`), so that
+no model object is needed. Tests check the result against GPyTorch's own predictive
+distribution, and the covariances against the model's kernel bit for bit.
 """
 
 from __future__ import annotations
@@ -20,9 +22,10 @@ import math
 
 import numpy as np
 import torch
+from gpytorch.kernels import RBFKernel
 
 from gpal.gp.linalg import POSTERIOR_JITTER, cholesky_with_jitter, negative_log_likelihood
-from gpal.gp.model import DTYPE, ExactGPModel, hyperparameters
+from gpal.gp.model import DTYPE, ExactGPModel, constrained, raw_vector
 
 
 class GridPosterior:
@@ -32,12 +35,12 @@ class GridPosterior:
     leave-one-out residuals cost O(n) per step instead of O(n^2).
 
     Args:
-        model: a fitted model; only its hyperparameters (and kernel) are read.
+        raw: the hyperparameters as a raw vector (:data:`gpal.gp.model.RAW_NAMES`).
         grid_x: (N, 2) coordinates of every cell.
         capacity: the largest number of samples that will be added (the budget).
     """
 
-    def __init__(self, model: ExactGPModel, grid_x: torch.Tensor, capacity: int) -> None:
+    def __init__(self, raw: torch.Tensor, grid_x: torch.Tensor, capacity: int) -> None:
         n_cells = grid_x.shape[0]
         self.grid_x = grid_x
         self.capacity = capacity
@@ -47,19 +50,29 @@ class GridPosterior:
         self.alpha = torch.zeros(capacity, dtype=DTYPE)
         self.kinv_diag = torch.zeros(capacity, dtype=DTYPE)
         self._idx = torch.zeros(capacity, dtype=torch.long)
-        self.set_model(model)
+        self.kernel = RBFKernel(ard_num_dims=2).to(DTYPE)
+        self.set_raw(raw)
 
-    def set_model(self, model: ExactGPModel) -> None:
-        """Take the hyperparameters (and kernel) of ``model`` and forget every sample.
+    @classmethod
+    def of_model(cls, model: ExactGPModel, grid_x: torch.Tensor, capacity: int) -> GridPosterior:
+        """The posterior at the hyperparameters of a GPyTorch model."""
+        return cls(raw_vector(model), grid_x, capacity)
+
+    def set_raw(self, raw: torch.Tensor) -> None:
+        """Take the hyperparameters of the raw vector ``raw`` and forget every sample.
 
         The buffers are kept, so a refit does not reallocate (capacity x N) memory.
         """
-        hp = hyperparameters(model)
-        self.kernel = model.covar_module
-        self.constant = hp.constant
-        self.noise = hp.noise
+        outputscale, _, noise = constrained(raw)
         with torch.no_grad():
-            self.prior_var = self.kernel(self.grid_x, diag=True).detach().clone()
+            self.kernel.raw_lengthscale.copy_(raw[2:4].reshape(1, 2))
+        self.outputscale = outputscale
+        self.constant = float(raw[0])
+        self.noise = float(noise[0])
+        with torch.no_grad():
+            # ScaleKernel's diagonal: the RBF's (exactly 1 at every cell) times the scale
+            diagonal = self.kernel.forward(self.grid_x, self.grid_x, diag=True)
+            self.prior_var = diagonal * outputscale.unsqueeze(-1)
         self.cells: list[int] = []
         self.jitter = 0.0
         self._mean = torch.full((self.grid_x.shape[0],), self.constant, dtype=DTYPE)
@@ -70,9 +83,11 @@ class GridPosterior:
         return len(self.cells)
 
     def cross_covariance(self, cells: list[int] | torch.Tensor) -> torch.Tensor:
-        """K(x_cells, every cell) from the GPyTorch kernel: (len(cells), N)."""
+        """K(x_cells, every cell): (len(cells), N), as the model's ScaleKernel computes it
+        (its ``forward``: the RBF kernel's, times the output scale viewed as 1 x 1)."""
         with torch.no_grad():
-            return self.kernel.forward(self.grid_x[cells], self.grid_x)
+            rbf = self.kernel.forward(self.grid_x[cells], self.grid_x)
+            return rbf.mul(self.outputscale.view(1, 1))
 
     def reset(self, cells: list[int], y: np.ndarray) -> None:
         """Recompute the posterior from scratch on ``cells`` with observations ``y``."""
