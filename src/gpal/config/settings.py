@@ -20,6 +20,7 @@ import yaml
 
 from gpal.figures.formats import FIGURE_FORMATS
 from gpal.gp.schedule import MODES
+from gpal.yaml_files import read_yaml
 
 CONFIG_SCHEMA_FILE = Path(__file__).with_name("config.schema.yaml")
 
@@ -32,7 +33,7 @@ class SettingsError(ValueError):
 def _parsed_schema() -> dict:
     """The schema file, parsed once per process (a trial validates its settings more than
     once)."""
-    return yaml.safe_load(CONFIG_SCHEMA_FILE.read_text())
+    return read_yaml(CONFIG_SCHEMA_FILE)
 
 
 def config_schema(surface_names: Iterable[str] = ()) -> dict:

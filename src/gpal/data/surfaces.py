@@ -128,16 +128,17 @@ def catalog_entries(extra: Mapping[str, Mapping[str, object]] | None = None) -> 
     :class:`CatalogError` with one line naming the entry and the key.
     """
     import jsonschema
-    import yaml
 
-    entries = yaml.safe_load(CATALOG_FILE.read_text())
+    from gpal.yaml_files import read_yaml
+
+    entries = read_yaml(CATALOG_FILE)
     if extra is not None and not isinstance(extra, Mapping):
         raise CatalogError("catalog: extension must be a mapping of surface name -> entry")
     for name, entry in (extra or {}).items():
         if not isinstance(entry, Mapping):
             raise CatalogError(f"catalog: surface {name!r}: the entry must be a mapping of keys")
         entries[name] = {**entries.get(name, {}), **entry}
-    validator = jsonschema.Draft202012Validator(yaml.safe_load(CATALOG_SCHEMA_FILE.read_text()))
+    validator = jsonschema.Draft202012Validator(read_yaml(CATALOG_SCHEMA_FILE))
     for name, entry in entries.items():
         if not SURFACE_NAME.match(str(name)):
             raise CatalogError(
