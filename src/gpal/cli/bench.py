@@ -227,16 +227,22 @@ def _add_compare_fit_modes(bench: Subcommands) -> None:
     compare.set_defaults(func=cmd_bench_compare_fit_modes)
 
 
+def _add_page_out(parser: argparse.ArgumentParser, name: str, beside: str) -> None:
+    """A benchmark's ``--out``: the Markdown page it writes (results/benchmarks/NAME.md by
+    default) and, in words, what it writes beside the page."""
+    parser.add_argument(
+        "--out",
+        type=Path,
+        default=Path(f"results/benchmarks/{name}.md"),
+        help=f"Markdown page to write ({beside})",
+    )
+
+
 def _add_gradient(bench: Subcommands) -> None:
     gradient = bench.add_parser(
         "gradient", help="the fast fit's closed-form gradient timed against torch autograd"
     )
-    gradient.add_argument(
-        "--out",
-        type=Path,
-        default=Path("results/benchmarks/gradient.md"),
-        help="Markdown table to write (and its .csv beside it)",
-    )
+    _add_page_out(gradient, "gradient", "and its .csv beside it")
     gradient.add_argument(
         "--sizes",
         type=int,
@@ -253,12 +259,7 @@ def _add_lapack(bench: Subcommands) -> None:
         help="the refit's Cholesky + inverse through torch (MKL) and SciPy (OpenBLAS), and "
         "a dense refit's Adam iteration against those calls alone",
     )
-    lapack.add_argument(
-        "--out",
-        type=Path,
-        default=Path("results/benchmarks/lapack.md"),
-        help="Markdown page to write (and its .json beside it)",
-    )
+    _add_page_out(lapack, "lapack", "and its .json beside it")
     lapack.set_defaults(func=cmd_bench_lapack)
 
 
@@ -267,12 +268,7 @@ def _add_startup(bench: Subcommands) -> None:
         "startup",
         help="a trial process's CPU outside its loop against `import torch, gpytorch`",
     )
-    startup.add_argument(
-        "--out",
-        type=Path,
-        default=Path("results/benchmarks/startup.md"),
-        help="Markdown page to write (and its .json beside it)",
-    )
+    _add_page_out(startup, "startup", "and its .json beside it")
     startup.add_argument(
         "--surface-file",
         type=Path,
@@ -288,12 +284,7 @@ def _add_dag(bench: Subcommands) -> None:
         "dag", help="how long `snakemake -n` takes to plan a study of N trials (the trial cap)"
     )
     dag.add_argument("--repo", type=Path, default=Path("."), help="repository whose workflow")
-    dag.add_argument(
-        "--out",
-        type=Path,
-        default=Path("results/benchmarks/dag.md"),
-        help="Markdown table to write (and its .csv beside it)",
-    )
+    _add_page_out(dag, "dag", "and its .csv beside it")
     dag.add_argument(
         "--sizes", type=int, nargs="+", help="trials per study (default: gpal.benchmarks.dag.SIZES)"
     )
@@ -313,12 +304,7 @@ def _add_animation(bench: Subcommands) -> None:
     animation.add_argument("--strategy", default="gpal")
     animation.add_argument("--horizon", help="with --seed: this trial (default: the best trial)")
     animation.add_argument("--seed", type=int, help="with --horizon: this trial")
-    animation.add_argument(
-        "--out",
-        type=Path,
-        default=Path("results/benchmarks/animation.md"),
-        help="Markdown page to write (its .json record and the .gif beside it)",
-    )
+    _add_page_out(animation, "animation", "its .json record and the .gif beside it")
     animation.set_defaults(func=cmd_bench_animation)
 
 
