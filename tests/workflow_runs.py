@@ -1,7 +1,7 @@
 """Run the real Snakefile on a copy of the workflow in a temporary folder.
 
-Each run copies ``Snakefile``, ``workflow/`` and ``tests/config/`` (never data or
-results), so tests see exactly what a user's clone holds, and runs Snakemake with
+Each run copies ``Snakefile``, ``profiles/``, ``workflow/`` and ``tests/config/`` (never
+data or results), so tests see exactly what a user's clone holds, and runs Snakemake with
 the interpreter of the test session, ``gpal`` on the PATH.
 """
 
@@ -49,9 +49,11 @@ def shared_mirror() -> Path:
 
 
 def copy_workflow(dest: Path) -> Path:
-    """A fresh copy of the workflow (Snakefile, workflow/, tests/config/) in ``dest``."""
+    """A fresh copy of the workflow (Snakefile, profiles/, workflow/, tests/config/) in
+    ``dest``."""
     dest.mkdir(parents=True, exist_ok=True)
     shutil.copy2(REPO / "Snakefile", dest / "Snakefile")
+    shutil.copytree(REPO / "profiles", dest / "profiles", dirs_exist_ok=True)
     shutil.copytree(REPO / "workflow", dest / "workflow", dirs_exist_ok=True)
     shutil.copytree(REPO / "tests" / "config", dest / "tests" / "config", dirs_exist_ok=True)
     return dest
