@@ -36,6 +36,7 @@ from workflow_runs import (
     gpal_in_process,
     shared_mirror,
     snakemake,
+    stderr_lines,
 )
 
 from gpal.data.surfaces import DEM_FILE, LAMP_FILE
@@ -504,7 +505,7 @@ def test_bad_input_fails_with_one_line_and_writes_nothing(case: Case, tmp_path: 
     before = _paths(tmp_path)
     result = _run(case, args, tmp_path)
     assert result.returncode != 0, result.stderr
-    lines = [line for line in result.stderr.splitlines() if line.strip()]
+    lines = stderr_lines(result.stderr)
     assert len(lines) == 1, result.stderr
     for needle in case.needles:
         assert needle in lines[0], (needle, lines[0])

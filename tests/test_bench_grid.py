@@ -67,9 +67,10 @@ def test_bench_grid_records_time_commit_mode_and_trials_of_a_clean_clone(tmp_pat
     share = record["loop_cpu_seconds"] / record["cpu_seconds"]
     assert record["loop_share"] == pytest.approx(share, abs=0.01)
     assert 0 < record["snakemake_cpu_seconds"] < record["cpu_seconds"]
-    assert record["snakemake_cpu_seconds_per_job"] == pytest.approx(
-        record["snakemake_cpu_seconds"] / record["jobs"], abs=1e-3
-    )
+    # per job from the unrounded CPU seconds; the record rounds them to 0.1 s
+    per_job = record["snakemake_cpu_seconds"] / record["jobs"]
+    rounding = 0.05 / record["jobs"] + 0.0005
+    assert record["snakemake_cpu_seconds_per_job"] == pytest.approx(per_job, abs=rounding)
     assert not (repo / "results").exists()  # the run happened in a clone
     text = readme.read_text()
     assert "- old" not in text and f"**{record['seconds']:.0f} s**" in text

@@ -7,6 +7,7 @@ import json
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from gpal.benchmarks.lapack import run, scipy_lapack, torch_lapack
 from gpal.benchmarks.machine import covariance_matrix
@@ -29,7 +30,8 @@ def test_the_benchmark_writes_both_tables_with_the_machine(tmp_path: Path) -> No
         assert row["torch_mkl_ms"] > 0 and row["scipy_openblas_ms"] > 0
         assert row["fastest"] in ("torch", "scipy") and row["torch_over_fastest"] >= 1
     (dense,) = record["iteration"]
-    assert dense["iteration_over_lapack"] == dense["iteration_us"] / dense["lapack_us"]
+    ratio = dense["iteration_us"] / dense["lapack_us"]
+    assert dense["iteration_over_lapack"] == pytest.approx(ratio, rel=1e-12)
     assert record["gpal_uses"] == "torch" and record["machine"]["cores"] >= 1
     text = out.read_text()
     assert "| 80 |" in text and record["machine"]["cpu_model"] in text

@@ -10,7 +10,16 @@ from pathlib import Path
 
 import pytest
 import yaml
-from workflow_runs import REPO, TINY, TINY_RESULTS, copy_workflow, query, run_gpal, snakemake
+from workflow_runs import (
+    REPO,
+    TINY,
+    TINY_RESULTS,
+    copy_workflow,
+    query,
+    run_gpal,
+    snakemake,
+    stderr_lines,
+)
 
 pytestmark = pytest.mark.pipeline
 
@@ -265,7 +274,7 @@ def test_the_configured_plugin_step_limit_reaches_the_trial(tmp_path: Path) -> N
         workdir, "-n", "--configfile", TINY, "too_long.yaml", configfile=None, check=False
     )
     assert refused.returncode != 0
-    assert [line for line in refused.stderr.splitlines() if line.strip()] == [
+    assert stderr_lines(refused.stderr) == [
         "config: plugin_step_seconds 100000 is not a number of seconds in [0, 86400]: give "
         "e.g. 60, or 0 for no limit"
     ]

@@ -42,6 +42,20 @@ TWO_TRIALS_RESULTS = "results/tiny_two_trials"
 TWO_TRIALS_SURFACE = "lunar_3km"
 
 
+#: What Snakemake prints first in every run beside the workflow profile (profiles/default):
+#: its own note of the profile it read, not part of any error of gpal's.
+PROFILE_NOTICE = (
+    "Using workflow specific profile profiles/default for setting default command line arguments."
+)
+
+
+def stderr_lines(stderr: str) -> list[str]:
+    """The non-blank lines of a Snakemake run's stderr after Snakemake's note of the
+    workflow profile (:data:`PROFILE_NOTICE`), which comes first when it comes."""
+    lines = [line for line in stderr.splitlines() if line.strip()]
+    return lines[1:] if lines[:1] == [PROFILE_NOTICE] else lines
+
+
 def shared_mirror() -> Path:
     """The raw-data mirror: GPAL_RAW_MIRROR, else ``../shared/data`` beside the repository."""
     env = os.environ.get("GPAL_RAW_MIRROR")
