@@ -120,3 +120,11 @@ def test_the_trial_cap_names_itself_why_and_the_fix(config: dict) -> None:
         "(docs/troubleshooting.md): split the study into several configs, each with its own "
         "results_dir, or use fewer seeds, horizons or surfaces"
     )
+
+
+def test_the_settling_rule_takes_gpal_s_default_unless_the_config_sets_one(config: dict) -> None:
+    from gpal.database.metrics import MIN_SETTLED
+
+    assert "metrics" not in config  # the default study states no value of its own
+    assert plan.min_settled(config) == MIN_SETTLED
+    assert plan.min_settled({**config, "metrics": {"min_settled": 4}}) == 4

@@ -116,8 +116,8 @@ strategies:
   boustrophedon: {horizons: ["1", "2", "5", "10"], seeds: 2}
   gpal: {horizons: ["1", "3", "global"], seeds: 6}
 
-metrics:
-  min_settled: 10
+# metrics: {min_settled: N}: how many models a converged trial's RMSE must stay settled
+# for (default gpal.database.metrics.MIN_SETTLED).
 
 # The authors' scripts run beside gpal (target `reference`, not part of `all`;
 # docs/reference.md): each script of a study once per surface and seed, seeded, plotting

@@ -65,6 +65,18 @@ def check_config_files():
 check_config_files()
 CATALOG = load_config_catalog()
 validate_config(config, CATALOG)
+
+
+def fill_metrics_defaults():
+    """Write the settling rule this run uses into config["metrics"] (the config's
+    ``min_settled``, else gpal's default: gpal.config.plan.min_settled), where the rules
+    and the report's templates, which see only the config, read it."""
+    from gpal.config import plan
+
+    config["metrics"] = {**config.get("metrics", {}), "min_settled": plan.min_settled(config)}
+
+
+fill_metrics_defaults()
 # check_plan(config) runs in the Snakefile, once the strategy rule files (and the plugin
 # files they name) are included: it needs every strategy's declared horizons.
 

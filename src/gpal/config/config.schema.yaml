@@ -3,7 +3,7 @@ description: gpal workflow configuration
 type: object
 additionalProperties: false
 required:
-  [results_dir, report_sections, figures, raw_files, derived_dems, surfaces, noise_model, trial, strategies, metrics, stopping]
+  [results_dir, report_sections, figures, raw_files, derived_dems, surfaces, noise_model, trial, strategies, stopping]
 properties:
   plugin_step_seconds:
     type: number
@@ -193,9 +193,11 @@ properties:
   metrics:
     type: object
     additionalProperties: false
-    required: [min_settled]
     properties:
-      min_settled: {type: integer, minimum: 1}
+      min_settled:
+        type: integer
+        minimum: 1
+        description: "models a converged trial's RMSE stays settled for (default gpal.database.metrics.MIN_SETTLED)"
   stopping:
     type: object
     additionalProperties: false

@@ -15,6 +15,7 @@ from typing import Any
 
 from gpal.config.settings import sample_budget, walk_problem
 from gpal.data.surfaces import SurfaceSpec, nominal_cells
+from gpal.database.metrics import MIN_SETTLED
 from gpal.gp.schedule import DEFAULT_MODE
 
 Config = Mapping[str, Any]
@@ -36,6 +37,12 @@ def surface_budget(config: Config, catalog: Catalog, surface: str) -> int:
     samples = config.get("surface_budgets", {}).get(surface)
     fraction = config["trial"]["budget_fraction"]
     return sample_budget(fraction, samples, nominal_cells(catalog[surface]))
+
+
+def min_settled(config: Config) -> int:
+    """How many models a converged trial's RMSE must stay settled for: the config's
+    ``metrics.min_settled``, else :data:`gpal.database.metrics.MIN_SETTLED`."""
+    return int(config.get("metrics", {}).get("min_settled", MIN_SETTLED))
 
 
 def budget_source(config: Config, surface: str) -> str:

@@ -17,6 +17,7 @@ from pathlib import Path
 
 import pandas as pd
 
+from gpal.database.metrics import MIN_SETTLED
 from gpal.database.read import connect_read_only
 from gpal.figures.formats import DEFAULT_FORMAT
 from gpal.files import write_texts
@@ -97,7 +98,8 @@ def headline(
 CONVERGED_TEXT = (
     "A trial *converged* when its global RMSE against the truth settled: from some model "
     "on, every later model's RMSE stays within a band of 2 % of (e0 - ef) around the final "
-    "RMSE ef, for at least min_settled models (default 10) before the budget ran out, and "
+    f"RMSE ef, for at least min_settled models (default {MIN_SETTLED}) before the budget ran "
+    "out, and "
     "e0 > ef. Samples, distance and RMSE until convergence are those of the first settled "
     "model; a trial that never settled has none."
 )
