@@ -15,6 +15,7 @@ from docutils.core import publish_parts
 from jinja2 import Environment
 from workflow_runs import REPO
 
+from gpal.config import plan
 from gpal.studies.paper.report import EVIDENCE_CHARS, short_evidence, write_report
 from gpal.studies.paper.values import REFERENCE_CLAIM_COLUMNS
 
@@ -29,6 +30,7 @@ def landing_html(report_files: list[str]) -> str:
         for f in files
     )
     config = yaml.safe_load((REPO / "workflow" / "config.yaml").read_text())
+    config["metrics"] = {"min_settled": plan.min_settled(config)}  # as common.smk fills it
     text = (REPO / "workflow" / "report" / "workflow.rst").read_text() + links
     rst = (
         Environment()
