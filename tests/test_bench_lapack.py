@@ -9,13 +9,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from gpal.benchmarks.lapack import run, scipy_lapack, torch_lapack
-from gpal.benchmarks.machine import covariance_matrix
+from gpal.benchmarks.lapack import run, scipy_lapack
+from gpal.benchmarks.machine import covariance_matrix, refit_algebra
 
 
 def test_torch_and_scipy_compute_the_same_inverse() -> None:
     k = covariance_matrix(60)
-    by_torch = torch_lapack(k).numpy()
+    by_torch = refit_algebra(k).numpy()
     by_scipy = np.tril(scipy_lapack(k.numpy().copy(order="F")))  # potri fills one triangle
     np.testing.assert_allclose(np.tril(by_torch), by_scipy, rtol=1e-9, atol=1e-9)
     np.testing.assert_allclose(by_torch @ k.numpy(), np.eye(60), atol=1e-8)

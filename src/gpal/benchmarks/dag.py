@@ -17,16 +17,15 @@ from __future__ import annotations
 
 import os
 import shutil
-import subprocess
 import sys
 import tempfile
-import time
 from collections.abc import Sequence
 from pathlib import Path
 
 import pandas as pd
 
 from gpal.benchmarks.machine import busy_cpu_seconds, describe, machine_text
+from gpal.benchmarks.process import ProcessFailedError, run_measured
 from gpal.files import write_texts
 from gpal.studies.pages import markdown_table
 
@@ -51,24 +50,18 @@ def plan_once(workflow: Path, trials: int) -> dict[str, float | int]:
     config = workflow / f"dag_{trials}.yaml"
     config.write_text(study_config(trials, f"results/dag_{trials}"))
     command = [sys.executable, "-m", "snakemake", "-n", "--quiet", "--configfile", config.name]
-    busy, start = busy_cpu_seconds() or 0.0, time.perf_counter()
-    proc = subprocess.Popen(
-        command, cwd=workflow, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True
-    )
-    assert proc.stderr is not None
-    errors = proc.stderr.read()
-    _, status, usage = os.wait4(proc.pid, 0)
-    proc.returncode = os.waitstatus_to_exitcode(status)
-    wall = time.perf_counter() - start
-    if proc.returncode != 0:
-        raise RuntimeError(f"snakemake -n of {trials} trials failed: {errors.strip()[-500:]}")
-    cpu = usage.ru_utime + usage.ru_stime
+    busy = busy_cpu_seconds() or 0.0
+    try:
+        measured = run_measured(command, cwd=workflow)
+    except ProcessFailedError as err:
+        raise RuntimeError(f"snakemake -n of {trials} trials: {err}") from None
+    wall, cpu = measured.wall_seconds, measured.cpu_seconds
     others = max(0.0, (busy_cpu_seconds() or 0.0) - busy - cpu)
     return {
         "trials": trials,
         "wall_s": round(wall, 2),
         "cpu_s": round(cpu, 2),
-        "peak_mib": round(usage.ru_maxrss / 1024),
+        "peak_mib": round(measured.peak_rss_mb),
         "other_cpu_share": round(others / (wall * (os.cpu_count() or 1)), 2),
     }
 

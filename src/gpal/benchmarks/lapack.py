@@ -1,9 +1,10 @@
 """How fast is the refit's linear algebra, and how much of a small refit is that algebra?
 
 Every Adam step of a refit factors the n x n training covariance and inverts it
-(:meth:`gpal.gp.fit.NegativeLogLikelihood.gradient`: ``cholesky_ex``, then
-``cholesky_inverse``). gpal makes these calls through torch, whose CPU build carries
-Intel MKL; SciPy carries OpenBLAS. In one run, one thread each, this measures:
+(:meth:`gpal.gp.fit.NegativeLogLikelihood.gradient`; the same calls as
+:func:`gpal.benchmarks.machine.refit_algebra`). gpal makes these calls through torch,
+whose CPU build carries Intel MKL; SciPy carries OpenBLAS. In one run, one thread each,
+this measures:
 
 - ``lapack``: at each size of :data:`LAPACK_SIZES`, the two LAPACK calls (``potrf`` and
   ``potri``) through torch and through SciPy, and which is faster. gpal uses torch.
@@ -31,7 +32,7 @@ import torch
 from scipy.linalg import lapack  # loaded before threadpool_limits, so that it is limited
 
 from gpal.benchmarks.gradient import median_seconds, parabola_data
-from gpal.benchmarks.machine import covariance_matrix, describe, machine_text
+from gpal.benchmarks.machine import covariance_matrix, describe, machine_text, refit_algebra
 from gpal.files import write_texts
 from gpal.gp.fit import NegativeLogLikelihood, adam_fit
 from gpal.gp.model import default_raw_vector
@@ -41,17 +42,11 @@ from gpal.gp.schedule import FitSettings
 LAPACK_SIZES = (300, 600, 1100)
 #: Sizes of the dense phase's refits, where each iteration's arithmetic is small.
 DENSE_SIZES = (25, 50, 100)
-#: Within this factor of the fastest library, gpal's choice stands (issue target).
+#: The target: torch's two LAPACK calls within this factor of the fastest library's.
 LAPACK_TARGET = 1.2
-#: An iteration within this factor of its LAPACK calls alone (issue target).
+#: The target: a dense refit's Adam iteration within this factor of its LAPACK calls.
 ITERATION_TARGET = 2.0
 MIN_RUN_SECONDS = 1.0
-
-
-def torch_lapack(k: torch.Tensor) -> torch.Tensor:
-    """Cholesky factor and inverse through torch, as a refit calls them."""
-    chol, _ = torch.linalg.cholesky_ex(k)
-    return torch.cholesky_inverse(chol)
 
 
 def scipy_lapack(k: np.ndarray) -> np.ndarray:
@@ -78,7 +73,7 @@ def lapack_row(n: int, min_run_seconds: float) -> dict[str, object]:
     k = covariance_matrix(n)
     k_numpy = k.numpy().copy(order="F")
     seconds = median_seconds(
-        {"torch": lambda: torch_lapack(k), "scipy": lambda: scipy_lapack(k_numpy)},
+        {"torch": lambda: refit_algebra(k), "scipy": lambda: scipy_lapack(k_numpy)},
         min_run_seconds,
     )
     fastest = min(seconds, key=seconds.__getitem__)
@@ -102,7 +97,7 @@ def iteration_row(n: int, min_run_seconds: float) -> dict[str, object]:
     def refit() -> torch.Tensor:
         return adam_fit(objective, raw, settings.iterations, settings.lr)
 
-    seconds = median_seconds({"refit": refit, "lapack": lambda: torch_lapack(k)}, min_run_seconds)
+    seconds = median_seconds({"refit": refit, "lapack": lambda: refit_algebra(k)}, min_run_seconds)
     iteration = seconds["refit"] / settings.iterations
     return {
         "n": n,

@@ -1,8 +1,7 @@
 """The machine a benchmark ran on: its CPU model, its cores, and a calibration figure.
 
-Times do not carry from one machine to another (the same grid has taken twice as long
-on one 2-core machine as on another), so every benchmark record names its machine with
-:func:`describe`. The calibration, :func:`calibration_seconds`, is the time of the
+Times do not carry from one machine to another, so every benchmark record names its
+machine with :func:`describe`. The calibration, :func:`calibration_seconds`, is the time of the
 refit's linear algebra at one size on one thread, measured at the start of a run: a
 reader divides a time by it to compare it with one measured elsewhere.
 """
@@ -55,10 +54,18 @@ def covariance_matrix(n: int, seed: int = 0):  # -> torch.Tensor
     return k
 
 
+def refit_algebra(k):  # (torch.Tensor) -> torch.Tensor
+    """The LAPACK calls a refit makes at every Adam step on its covariance ``k``: the
+    Cholesky factor (``cholesky_ex``), then ``cholesky_inverse``."""
+    import torch
+
+    chol, _ = torch.linalg.cholesky_ex(k)
+    return torch.cholesky_inverse(chol)
+
+
 def calibration_seconds(n: int = CALIBRATION_N, repeats: int = CALIBRATION_REPEATS) -> float:
-    """Median wall seconds of one Cholesky factorisation and ``cholesky_inverse`` of an
-    n x n covariance matrix in float64 on one thread, through torch (the calls a refit
-    makes at every Adam step)."""
+    """Median wall seconds of :func:`refit_algebra` on an n x n covariance matrix in
+    float64 on one thread."""
     import torch
 
     threads = torch.get_num_threads()
@@ -68,7 +75,7 @@ def calibration_seconds(n: int = CALIBRATION_N, repeats: int = CALIBRATION_REPEA
         times = []
         for repeat in range(repeats + 1):
             started = time.perf_counter()
-            torch.cholesky_inverse(torch.linalg.cholesky(k))
+            refit_algebra(k)
             if repeat:  # the first call is a warm-up
                 times.append(time.perf_counter() - started)
         return statistics.median(times)
@@ -95,7 +102,8 @@ def describe(calibrate: bool = False) -> dict[str, object]:
 
 
 def machine_text(machine: dict[str, object]) -> str:
-    """The machine in words, for reports: 'AMD EPYC, 2 cores (calibration 0.071 s)'."""
+    """The machine in words, for reports: its CPU model and cores, and its calibration
+    figure if the record has one."""
     text = f"{machine.get('cpu_model', 'unknown CPU')}, {machine.get('cores', '?')} cores"
     if machine.get("calibration_seconds") is not None:
         text += f" (calibration {machine['calibration_seconds']:.3g} s: {machine['calibration']})"

@@ -37,7 +37,6 @@ import os
 import subprocess
 import sys
 import tempfile
-import time
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -45,6 +44,7 @@ from pathlib import Path
 import pandas as pd
 
 from gpal.benchmarks.machine import describe
+from gpal.benchmarks.process import run_measured
 from gpal.benchmarks.speed_analysis import (
     TrialRun,
     equivalence,
@@ -99,16 +99,7 @@ def import_profile(job: TrialJob, out: Path) -> dict[str, float]:
 
 def run_trial_job(job: TrialJob, out: Path) -> tuple[TrialRun, pd.DataFrame]:
     """Run one trial as a child process and measure it (wall clock and ``ru_maxrss``)."""
-    command = job.command(out)
-    started = time.perf_counter()
-    child = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-    assert child.stderr is not None
-    stderr = child.stderr.read()
-    _, status, usage = os.wait4(child.pid, 0)
-    wall = time.perf_counter() - started
-    child.returncode = os.waitstatus_to_exitcode(status)
-    if child.returncode != 0:
-        raise RuntimeError(f"{' '.join(command)} failed: {stderr.decode().strip()[-500:]}")
+    measured = run_measured(job.command(out))
     from gpal.traces.storage import read_trace
 
     trace = read_trace(out)
@@ -121,11 +112,11 @@ def run_trial_job(job: TrialJob, out: Path) -> tuple[TrialRun, pd.DataFrame]:
         fit=job.label or job.fit,
         samples=len(trace),
         refits=int(refit.sum()),
-        wall_seconds=wall,
+        wall_seconds=measured.wall_seconds,
         trial_seconds=float(trace["step_seconds"].sum()),
         fit_seconds=float(trace["fit_seconds"].fillna(0).sum()),
         refit_seconds=float(trace.loc[refit, "fit_seconds"].sum()),
-        peak_rss_mb=usage.ru_maxrss / 1024.0,  # Linux reports kilobytes
+        peak_rss_mb=measured.peak_rss_mb,
     )
     return run, trace
 

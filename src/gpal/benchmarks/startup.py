@@ -1,7 +1,7 @@
 """What a trial process costs outside its trial loop, against the cost of its imports.
 
 Every trial is a process of its own (one Snakemake job), so whatever a ``gpal trial``
-does besides the loop is paid once per trial: 192 times in the default grid. In one
+does besides the loop is paid once per trial, every trial of a study. In one
 run, each command :data:`REPEATS` times, this measures the CPU seconds (user + system,
 the process and its children, from ``os.wait4``) of:
 
@@ -31,6 +31,8 @@ from pathlib import Path
 import pyarrow.parquet as pq
 
 from gpal.benchmarks.machine import describe, machine_text
+from gpal.benchmarks.process import run_measured
+from gpal.benchmarks.speed_analysis import import_seconds
 from gpal.files import write_texts
 
 REPEATS = 3
@@ -44,37 +46,16 @@ SHOWN_MS = 20.0
 TRIAL_MODULES = "gpal.cli, gpal.cli.trial, gpal.trial.simulate, gpal.traces.storage"
 
 
-def _cpu_seconds(command: list[str], env: dict[str, str]) -> tuple[float, str]:
-    """CPU seconds of ``command`` and its children, and its stderr; raises if it fails."""
-    process = subprocess.Popen(
-        command, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True
-    )
-    assert process.stderr is not None
-    errors = process.stderr.read()
-    _, status, usage = os.wait4(process.pid, 0)
-    if os.waitstatus_to_exitcode(status) != 0:
-        raise RuntimeError(f"{' '.join(command[:4])} ... failed: {errors.strip()[-300:]}")
-    return usage.ru_utime + usage.ru_stime, errors
-
-
 def import_breakdown(env: dict[str, str]) -> dict[str, float]:
-    """Import milliseconds of the trial's modules by top-level package (``-X importtime``:
-    the self time of every module, summed over its package), largest first, those of at
-    least :data:`SHOWN_MS`."""
-    code = f"import {TRIAL_MODULES}"
+    """Import milliseconds of the trial's modules by top-level package, largest first,
+    those of at least :data:`SHOWN_MS` (:func:`gpal.benchmarks.speed_analysis.import_seconds`
+    of a ``python -X importtime`` run)."""
     done = subprocess.run(
-        [sys.executable, "-X", "importtime", "-c", code],
+        [sys.executable, "-X", "importtime", "-c", f"import {TRIAL_MODULES}"],
         env=env, capture_output=True, text=True, check=True,
     )  # fmt: skip
-    totals: dict[str, float] = {}
-    for line in done.stderr.splitlines():
-        if not line.startswith("import time:") or "self [us]" in line:
-            continue
-        own, _, name = line.removeprefix("import time:").split("|")
-        package = name.strip().split(".")[0]
-        totals[package] = totals.get(package, 0.0) + int(own) / 1e3
-    shown = {name: ms for name, ms in totals.items() if ms >= SHOWN_MS}
-    return dict(sorted(shown.items(), key=lambda item: -item[1]))
+    milliseconds = {name: 1e3 * seconds for name, seconds in import_seconds(done.stderr).items()}
+    return {name: ms for name, ms in milliseconds.items() if ms >= SHOWN_MS}
 
 
 def run(out: Path, surface_file: Path | None = None, repeats: int = REPEATS) -> dict:
@@ -88,8 +69,9 @@ def run(out: Path, surface_file: Path | None = None, repeats: int = REPEATS) -> 
         if surface_file is not None:
             trial += ["--surface-file", str(surface_file)]
         for _ in range(repeats):
-            imports.append(_cpu_seconds([sys.executable, "-c", "import torch, gpytorch"], env)[0])
-            totals.append(_cpu_seconds(trial, env)[0])
+            baseline = [sys.executable, "-c", "import torch, gpytorch"]
+            imports.append(run_measured(baseline, env=env).cpu_seconds)
+            totals.append(run_measured(trial, env=env).cpu_seconds)
             timing = json.loads(pq.read_schema(trace).metadata[b"gpal.timing"])
             loops.append(float(timing["cpu_seconds"]))
         breakdown = import_breakdown(env)

@@ -45,6 +45,7 @@ class Learner:
         self.capacity = capacity
         self.settings = settings
         self.raw: torch.Tensor | None = None
+        self._hyperparameters: Hyperparameters | None = None  # of raw, read once per refit
         self.posterior: GridPosterior | None = None
         self._n_at_refit: int | None = None
 
@@ -70,6 +71,7 @@ class Learner:
             y_train = torch.tensor(np.asarray(y, dtype=np.float64))
             fit = self._fit_paper if self.settings.mode == "paper" else self._fit_fast
             self.raw = fit(x_train, y_train)
+            self._hyperparameters = hyperparameters_from_raw(self.raw)
             if self.posterior is None:
                 self.posterior = GridPosterior(self.raw, self.grid_x, self.capacity)
             else:
@@ -79,9 +81,9 @@ class Learner:
         else:
             assert self.posterior is not None
             self.posterior.add(cells[-1], float(y[-1]), y)
-        assert self.raw is not None and self.posterior is not None
+        assert self._hyperparameters is not None and self.posterior is not None
         return FitRecord(
-            hyperparameters=hyperparameters_from_raw(self.raw),
+            hyperparameters=self._hyperparameters,
             refit=refit,
             seconds=time.perf_counter() - start,
             jitter=self.posterior.jitter,
