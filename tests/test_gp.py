@@ -195,3 +195,41 @@ def test_fast_mode_between_refits_is_an_exact_update() -> None:
     np.testing.assert_allclose(learner.posterior.mean, exact.mean, atol=1e-10)
     np.testing.assert_allclose(learner.posterior.variance, exact.variance, atol=1e-10)
     assert record.nll == pytest.approx(exact.neg_log_marginal_likelihood(), abs=1e-10)
+
+
+def test_float32_paper_mode_trains_and_predicts_as_a_float32_gpytorch_model() -> None:
+    """Precision float32 (the authors' scripts' arithmetic): the learner trains GPyTorch's
+    model on float32 data, as the scripts' ``.float()`` tensors, and its grid posterior
+    equals that model's own prediction to float32 round-off; float64 stays float64."""
+    settings = FitSettings(mode="paper", iterations=20, precision="float32")
+    learner = Learner(GRID.coords, len(CELLS), settings)
+    learner.update(CELLS, Y)
+    assert learner.raw is not None and learner.posterior is not None
+    assert learner.raw.dtype == torch.float32 and learner.posterior.v.dtype == torch.float32
+    x32 = torch.tensor(GRID.coords, dtype=torch.float32)
+    reference = new_model(x32[CELLS], torch.tensor(Y, dtype=torch.float32))
+    assert all(p.dtype == torch.float32 for p in reference.parameters())
+    train(reference, iterations=20, lr=0.1)
+    assert torch.equal(learner.raw, raw_vector(reference))
+    with torch.no_grad():
+        predicted = reference(x32)
+    assert learner.posterior.mean.dtype == np.float32
+    np.testing.assert_allclose(learner.posterior.mean, predicted.mean.numpy(), atol=1e-4)
+    np.testing.assert_allclose(learner.posterior.variance, predicted.variance.numpy(), atol=1e-4)
+    double = Learner(GRID.coords, len(CELLS), FitSettings(mode="paper", iterations=20))
+    double.update(CELLS, Y)
+    assert double.raw is not None and double.raw.dtype == torch.float64
+    assert double.posterior is not None and double.posterior.mean.dtype == np.float64
+    # the two precisions are one model: they agree to float32's resolution of the fit
+    np.testing.assert_allclose(learner.posterior.mean, double.posterior.mean, atol=1e-3)
+    assert not np.array_equal(learner.posterior.mean, double.posterior.mean)
+
+
+def test_a_float32_fit_outside_paper_mode_is_refused_in_one_line() -> None:
+    from gpal.trial.simulate import TrialConfig, TrialConfigError
+
+    with pytest.raises(TrialConfigError, match="runs in fit mode paper only") as error:
+        TrialConfig("tiny", "gpal", "1", 0, fit=FitSettings(mode="fast", precision="float32"))
+    assert "\n" not in str(error.value)
+    with pytest.raises(TrialConfigError, match="fit precision 'float16' is unknown"):
+        TrialConfig("tiny", "gpal", "1", 0, fit=FitSettings(mode="paper", precision="float16"))

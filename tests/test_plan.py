@@ -128,3 +128,21 @@ def test_the_settling_rule_takes_gpal_s_default_unless_the_config_sets_one(confi
     assert "metrics" not in config  # the default study states no value of its own
     assert plan.min_settled(config) == MIN_SETTLED
     assert plan.min_settled({**config, "metrics": {"min_settled": 4}}) == 4
+
+
+def test_a_float32_fit_needs_paper_mode_and_the_schema_knows_the_precisions(
+    config: dict,
+) -> None:
+    from gpal.config.settings import config_schema
+    from gpal.gp.schedule import PRECISIONS
+
+    schema = config_schema()
+    assert schema["$defs"]["fit"]["properties"]["precision"]["enum"] == list(PRECISIONS)
+    config["strategies"]["gpal"]["fit"] = {"precision": "float32"}  # in the default fast mode
+    with pytest.raises(plan.PlanError) as raised:
+        plan.check_plan(config, CATALOG)
+    assert str(raised.value).startswith("strategies.gpal: fit precision float32 runs in fit mode")
+    config["strategies"]["gpal"]["fit"]["mode"] = "paper"
+    plan.check_plan(config, CATALOG)
+    settings = plan.expected_settings(config, ["gpal"])["gpal"]["parabola"]
+    assert settings["fit"] == {"precision": "float32", "mode": "paper"}

@@ -2,13 +2,13 @@
 # paper's scripts reproduce and gpal does not are re-checked on these trials
 # (docs/reference.md "Traced differences: the seed paper"). The scripts' spiral keeps its
 # rings 1 cell apart (spiral_thinned, docs/algorithm.md D23); the scripts fit the GP
-# afresh at every sample (fit mode paper, docs/fit_modes.md). Merged over
-# workflow/config.yaml; target `reference` builds it.
+# afresh at every sample (fit mode paper, docs/fit_modes.md) in single precision
+# (precision float32, D24). Merged over workflow/config.yaml; target `reference` builds it.
 # Run with: snakemake -j2 --configfile workflow/config_scripts_choices.yaml (results in results/scripts_choices/)
 results_dir: results/scripts_choices
 surfaces: [parabola]
 strategies:
   spiral: {seeds: 0}
   boustrophedon: {seeds: 0}
-  gpal: {horizons: ["3"], seeds: 6, fit: {mode: paper}}
+  gpal: {horizons: ["3"], seeds: 6, fit: {mode: paper, precision: float32}}
   spiral_thinned: {horizons: ["2"], seeds: 2}

@@ -11,7 +11,7 @@ from dataclasses import replace
 from pathlib import Path
 
 from gpal.cli.common import Subcommands, check_writable, fail
-from gpal.gp.schedule import DEFAULT_MODE, MODES
+from gpal.gp.schedule import DEFAULT_MODE, DEFAULT_PRECISION, MODES, FitSettings
 
 
 def _settings_from_json(text: str | None) -> dict[str, object]:
@@ -95,11 +95,13 @@ def _load_surface(args: argparse.Namespace):  # -> Surface
 
 
 class _ProgressLine:
-    """One stderr line per 10 % of the budget; the first also names the fit mode."""
+    """One stderr line per 10 % of the budget; the first also names the fit mode (and its
+    precision, where it is not the default)."""
 
-    def __init__(self, label: str, fit_mode: str) -> None:
+    def __init__(self, label: str, fit: FitSettings) -> None:
         self.label = label
-        self.first_suffix = f", fit mode {fit_mode}"
+        precision = f" {fit.precision}" if fit.precision != DEFAULT_PRECISION else ""
+        self.first_suffix = f", fit mode {fit.mode}{precision}"
         self.started = time.perf_counter()
         self.next_decile = 1
 
@@ -120,7 +122,6 @@ def cmd_trial(args: argparse.Namespace) -> None:
     import torch
 
     from gpal.config.settings import check_stopping_settings, check_trial_settings
-    from gpal.gp.schedule import FitSettings
     from gpal.strategies.plugins import check_step_seconds
     from gpal.trial.simulate import TrialConfig, run_trial
 
@@ -177,7 +178,7 @@ def cmd_trial(args: argparse.Namespace) -> None:
     trace = run_trial(
         surface,
         config,
-        progress=_ProgressLine(label, fit.mode),
+        progress=_ProgressLine(label, fit),
         observer=shadow,
         step_seconds=args.step_seconds,
     )

@@ -340,3 +340,4 @@ $defs:
       dense_until: {type: integer, minimum: 0}
       cost_knee: {type: integer, minimum: 1}
       final_refit_max: {type: integer, minimum: 0}
+      precision: {description: "float64 (default) or float32 (paper mode only, as the authors' scripts run); the workflow sets the allowed values from gpal.gp.schedule.PRECISIONS"}

@@ -16,7 +16,7 @@ from typing import Any
 from gpal.config.settings import sample_budget, walk_problem
 from gpal.data.surfaces import SurfaceSpec, nominal_cells
 from gpal.database.metrics import MIN_SETTLED
-from gpal.gp.schedule import DEFAULT_MODE
+from gpal.gp.schedule import DEFAULT_MODE, DEFAULT_PRECISION, precision_problem
 
 Config = Mapping[str, Any]
 Catalog = Mapping[str, SurfaceSpec]
@@ -130,8 +130,9 @@ def trial_count(config: Config) -> int:
 def check_plan(config: Config, catalog: Catalog) -> None:
     """The checks that need several fields, made before the DAG is built: a budget above
     its surface's cells, a horizon the strategy does not declare, an initial walk as long
-    as the budget, a stopping rule its parameters cannot build, no trial at all, or more
-    trials than a run can hold (:class:`PlanError`, one line)."""
+    as the budget, a fit precision its fit mode cannot run, a stopping rule its parameters
+    cannot build, no trial at all, or more trials than a run can hold (:class:`PlanError`,
+    one line)."""
     from gpal.stopping import RULES, StoppingError, make_rule
     from gpal.strategies import REGISTRY
 
@@ -147,6 +148,10 @@ def check_plan(config: Config, catalog: Catalog) -> None:
         info = REGISTRY.get(name)  # unknown: the workflow names the missing rule file
         if info is None or entry["seeds"] == 0:
             continue
+        fit = strategy_fit(config, name)
+        problem = precision_problem(fit_mode(config, name), fit.get("precision", DEFAULT_PRECISION))
+        if problem:
+            raise PlanError(f"strategies.{name}: {problem}")
         where = f"strategies.{name}.horizons"
         problem = horizon_problem(where, name, entry["horizons"], info.horizons)
         if problem:

@@ -19,7 +19,7 @@ import jsonschema
 import yaml
 
 from gpal.figures.formats import FIGURE_FORMATS
-from gpal.gp.schedule import MODES
+from gpal.gp.schedule import MODES, PRECISIONS
 from gpal.yaml_files import read_yaml
 
 CONFIG_SCHEMA_FILE = Path(__file__).with_name("config.schema.yaml")
@@ -38,11 +38,12 @@ def _parsed_schema() -> dict:
 
 def config_schema(surface_names: Iterable[str] = ()) -> dict:
     """The config schema, with the allowed surface names (from the surface catalog), fit
-    modes (:data:`gpal.gp.schedule.MODES`) and figure formats
+    modes and precisions (:data:`gpal.gp.schedule.MODES`, ``PRECISIONS``) and figure formats
     (:data:`gpal.figures.formats.FIGURE_FORMATS`): a fresh copy, which the caller may
     change."""
     schema = copy.deepcopy(_parsed_schema())
     schema["$defs"]["fit"]["properties"]["mode"]["enum"] = list(MODES)
+    schema["$defs"]["fit"]["properties"]["precision"]["enum"] = list(PRECISIONS)
     figures = schema["properties"]["figures"]["properties"]
     figures["format"]["enum"] = list(FIGURE_FORMATS)
     names = sorted(surface_names)

@@ -10,7 +10,7 @@ import torch
 
 from gpal.gp.fit import NegativeLogLikelihood, adam_fit, train
 from gpal.gp.model import (
-    DTYPE,
+    DTYPES,
     Hyperparameters,
     default_raw_vector,
     hyperparameters_from_raw,
@@ -37,11 +37,12 @@ class Learner:
 
     ``raw`` is the raw vector (:data:`gpal.gp.model.RAW_NAMES`) of the current
     hyperparameters. Paper mode trains a GPyTorch model at every sample and reads it
-    from the model; fast mode fits the raw vector itself and builds no model.
+    from the model; fast mode fits the raw vector itself and builds no model. Everything
+    runs in the precision of ``settings.precision`` (float64 unless set to float32).
     """
 
     def __init__(self, grid_coords: np.ndarray, capacity: int, settings: FitSettings) -> None:
-        self.grid_x = torch.as_tensor(grid_coords, dtype=DTYPE)
+        self.grid_x = torch.as_tensor(grid_coords, dtype=DTYPES[settings.precision])
         self.capacity = capacity
         self.settings = settings
         self.raw: torch.Tensor | None = None
@@ -68,7 +69,7 @@ class Learner:
         refit = due_for_refit(n, self._n_at_refit, self.settings, self.capacity)
         if refit:
             x_train = self.grid_x[torch.as_tensor(cells)]
-            y_train = torch.tensor(np.asarray(y, dtype=np.float64))
+            y_train = torch.tensor(np.asarray(y, dtype=np.float64), dtype=self.grid_x.dtype)
             fit = self._fit_paper if self.settings.mode == "paper" else self._fit_fast
             self.raw = fit(x_train, y_train)
             self._hyperparameters = hyperparameters_from_raw(self.raw)

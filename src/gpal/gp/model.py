@@ -1,7 +1,8 @@
 """The paper's GP model, its hyperparameters and its unconstrained ("raw") parameters.
 
 GPyTorch ``ExactGP`` with a ``ConstantMean``, ``ScaleKernel(RBFKernel(ard_num_dims=2))``
-and a ``GaussianLikelihood`` with noise >= :data:`MIN_NOISE`, in float64. A raw vector
+and a ``GaussianLikelihood`` with noise >= :data:`MIN_NOISE`, in float64 (or, for paper
+mode's ``precision`` ``float32``, in the precision of its data). A raw vector
 holds the five unconstrained parameters in :data:`RAW_NAMES` order: the form in which
 the fast fit optimises them, and all that the grid posterior needs.
 
@@ -21,17 +22,22 @@ import gpytorch
 import torch
 from gpytorch.constraints import GreaterThan, Positive
 
+from gpal.gp.schedule import PRECISIONS
+
 DTYPE = torch.float64
+#: The torch dtype of each fit precision (:data:`gpal.gp.schedule.PRECISIONS`).
+DTYPES = {name: getattr(torch, name) for name in PRECISIONS}
 MIN_NOISE = 1e-4
 #: Order of the unconstrained ("raw") parameters in a raw vector.
 RAW_NAMES = ("constant", "raw_outputscale", "raw_lengthscale1", "raw_lengthscale2", "raw_noise")
 #: GPyTorch's initial raw values, where every paper fit starts: each of the model's raw
 #: parameters is created as zeros (tests check this against a fresh :func:`new_model`).
 DEFAULT_RAW = (0.0, 0.0, 0.0, 0.0, 0.0)
-#: The model's constraints, as GPyTorch defines them: the output scale and the
-#: lengthscales positive (softplus), the noise at least MIN_NOISE.
-POSITIVE = Positive().to(DTYPE)
-NOISE_CONSTRAINT = GreaterThan(MIN_NOISE).to(DTYPE)
+#: The model's constraints, as GPyTorch defines them, in each precision: the output
+#: scale and the lengthscales positive (softplus), the noise at least MIN_NOISE.
+CONSTRAINTS = {
+    dtype: (Positive().to(dtype), GreaterThan(MIN_NOISE).to(dtype)) for dtype in DTYPES.values()
+}
 
 
 class ExactGPModel(gpytorch.models.ExactGP):
@@ -49,10 +55,11 @@ class ExactGPModel(gpytorch.models.ExactGP):
 
 
 def new_model(x: torch.Tensor, y: torch.Tensor) -> ExactGPModel:
-    """A fresh model with GPyTorch's default initial hyperparameters."""
+    """A fresh model with GPyTorch's default initial hyperparameters, in the precision of
+    ``x`` (float64 or float32)."""
     likelihood = gpytorch.likelihoods.GaussianLikelihood(noise_constraint=GreaterThan(MIN_NOISE))
-    # the default constraints of ScaleKernel and RBFKernel are Positive(), as POSITIVE
-    return ExactGPModel(x, y, likelihood).to(DTYPE)
+    # the default constraints of ScaleKernel and RBFKernel are Positive(), as CONSTRAINTS
+    return ExactGPModel(x, y, likelihood).to(x.dtype)
 
 
 @dataclass(frozen=True)
@@ -111,10 +118,12 @@ def default_raw_vector() -> torch.Tensor:
 
 def constrained(raw: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     """(outputscale, lengthscale, noise) of a raw vector as the model's tensors: each raw
-    part in the shape of the model's parameter, through the model's constraint."""
-    outputscale = POSITIVE.transform(raw[1].reshape(()).clone())
-    lengthscale = POSITIVE.transform(raw[2:4].reshape(1, 2).clone())
-    noise = NOISE_CONSTRAINT.transform(raw[4].reshape(1).clone())
+    part in the shape of the model's parameter, through the model's constraint, in the
+    precision of ``raw``."""
+    positive, noise_constraint = CONSTRAINTS[raw.dtype]
+    outputscale = positive.transform(raw[1].reshape(()).clone())
+    lengthscale = positive.transform(raw[2:4].reshape(1, 2).clone())
+    noise = noise_constraint.transform(raw[4].reshape(1).clone())
     return outputscale, lengthscale, noise
 
 

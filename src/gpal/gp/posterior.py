@@ -25,7 +25,7 @@ import torch
 from gpytorch.kernels import RBFKernel
 
 from gpal.gp.linalg import POSTERIOR_JITTER, cholesky_with_jitter, negative_log_likelihood
-from gpal.gp.model import DTYPE, ExactGPModel, constrained, raw_vector
+from gpal.gp.model import ExactGPModel, constrained, raw_vector
 
 
 class GridPosterior:
@@ -36,21 +36,23 @@ class GridPosterior:
 
     Args:
         raw: the hyperparameters as a raw vector (:data:`gpal.gp.model.RAW_NAMES`).
-        grid_x: (N, 2) coordinates of every cell.
+        grid_x: (N, 2) coordinates of every cell; their dtype (float64, or float32 for
+            paper mode's ``precision`` ``float32``) is the precision of every computation.
         capacity: the largest number of samples that will be added (the budget).
     """
 
     def __init__(self, raw: torch.Tensor, grid_x: torch.Tensor, capacity: int) -> None:
         n_cells = grid_x.shape[0]
         self.grid_x = grid_x
+        self.dtype = dtype = grid_x.dtype
         self.capacity = capacity
-        self.linv = torch.zeros(capacity, capacity, dtype=DTYPE)
-        self.v = torch.zeros(capacity, n_cells, dtype=DTYPE)
-        self.w = torch.zeros(capacity, dtype=DTYPE)
-        self.alpha = torch.zeros(capacity, dtype=DTYPE)
-        self.kinv_diag = torch.zeros(capacity, dtype=DTYPE)
+        self.linv = torch.zeros(capacity, capacity, dtype=dtype)
+        self.v = torch.zeros(capacity, n_cells, dtype=dtype)
+        self.w = torch.zeros(capacity, dtype=dtype)
+        self.alpha = torch.zeros(capacity, dtype=dtype)
+        self.kinv_diag = torch.zeros(capacity, dtype=dtype)
         self._idx = torch.zeros(capacity, dtype=torch.long)
-        self.kernel = RBFKernel(ard_num_dims=2).to(DTYPE)
+        self.kernel = RBFKernel(ard_num_dims=2).to(dtype)
         self.set_raw(raw)
 
     @classmethod
@@ -63,6 +65,7 @@ class GridPosterior:
 
         The buffers are kept, so a refit does not reallocate (capacity x N) memory.
         """
+        raw = raw.to(self.dtype)
         outputscale, _, noise = constrained(raw)
         with torch.no_grad():
             self.kernel.raw_lengthscale.copy_(raw[2:4].reshape(1, 2))
@@ -75,7 +78,7 @@ class GridPosterior:
             self.prior_var = diagonal * outputscale.unsqueeze(-1)
         self.cells: list[int] = []
         self.jitter = 0.0
-        self._mean = torch.full((self.grid_x.shape[0],), self.constant, dtype=DTYPE)
+        self._mean = torch.full((self.grid_x.shape[0],), self.constant, dtype=self.dtype)
         self._var = self.prior_var.clone()
 
     @property
@@ -95,9 +98,9 @@ class GridPosterior:
         idx = torch.as_tensor(cells)
         k_xg = self.cross_covariance(idx)
         chol, self.jitter = cholesky_with_jitter(k_xg[:, idx], self.noise, POSTERIOR_JITTER)
-        eye = torch.eye(n, dtype=DTYPE)
+        eye = torch.eye(n, dtype=self.dtype)
         linv = torch.linalg.solve_triangular(chol, eye, upper=False)
-        resid = torch.tensor(np.asarray(y, dtype=np.float64)) - self.constant
+        resid = torch.tensor(np.asarray(y, dtype=np.float64), dtype=self.dtype) - self.constant
         self.linv[:n, :n] = linv
         self.linv[:n, n:] = 0.0  # L^{-1} is lower triangular: later appends read this block
         self._idx[:n] = idx

@@ -16,6 +16,11 @@ MODES = ("paper", "fast")
 #: alike: ``fast``, which the calibrated rule of ``snakemake -j2 fast_vs_paper`` allows
 #: (docs/fit_modes.md).
 DEFAULT_MODE = "fast"
+#: The floating-point precisions a fit and its posterior can run in: ``float64`` (gpal's
+#: own) and ``float32`` (what the authors' scripts run, docs/algorithm.md D24), the latter in
+#: paper mode only: fast mode's closed-form fit is float64 code.
+PRECISIONS = ("float64", "float32")
+DEFAULT_PRECISION = "float64"
 
 
 @dataclass(frozen=True)
@@ -56,6 +61,9 @@ class FitSettings:
       exactly in O(n N) (one new row of L^{-1} and of V): the posterior is the exact GP
       posterior for the current hyperparameters; only the hyperparameters are up to a
       few samples old.
+    - ``precision`` ``float32`` runs paper mode's model, training and grid posterior in
+      single precision, as the authors' scripts do (D24); the default ``float64`` is
+      gpal's. Only paper mode takes ``float32``.
     - ``warm_iterations`` > 0 switches to an *unvalidated* variant: every refit after
       the first continues from the last hyperparameters for that many Adam steps.
       The default 0 keeps the paper's cold fit.
@@ -72,6 +80,21 @@ class FitSettings:
     dense_until: int = 100
     cost_knee: int = 300
     final_refit_max: int = 1000
+    precision: str = DEFAULT_PRECISION
+
+
+def precision_problem(mode: str, precision: str) -> str | None:
+    """What is wrong with a fit's precision in fit mode ``mode``, in one phrase with its
+    fix, or None: an unknown precision, or float32 outside paper mode."""
+    if precision not in PRECISIONS:
+        return f"fit precision {precision!r} is unknown: use {' or '.join(PRECISIONS)}"
+    if precision != DEFAULT_PRECISION and mode != "paper":
+        return (
+            f"fit precision {precision} runs in fit mode paper only (fast mode's fit is "
+            f"{DEFAULT_PRECISION} code): set the fit mode to paper, or the precision to "
+            f"{DEFAULT_PRECISION}"
+        )
+    return None
 
 
 def refit_interval(n_last: int, settings: FitSettings) -> int:

@@ -5,8 +5,9 @@ and gpal does not, re-checked on gpal's trials with each documented departure
 Each choice is attached to its claim in :mod:`gpal.studies.paper.claims`. It says which
 departures it switches and how, from gpal's own trials and the trials of
 ``workflow/config_scripts_choices.yaml``: gpal run with the scripts' choices on the
-noiseless parabola (their thinned spiral, D23; a fresh fit at every sample). When the
-claim then holds, the miss is a demonstrated departure of gpal's, not a defect.
+noiseless parabola (their thinned spiral, D23; a fresh float32 fit at every sample,
+D24). When the claim then holds, the miss is a demonstrated departure of gpal's, not a
+defect.
 """
 
 from __future__ import annotations
@@ -30,7 +31,8 @@ def _replaced(results: Results, surface: str, config: Config, by: pd.DataFrame) 
 
 
 def fresh_fits(gpal: Results, choices: Results) -> Results | None:
-    """A fresh fit at every sample: gpal's local trials in fit mode paper, same seeds."""
+    """The scripts' fit, a fresh float32 fit at every sample: gpal's local trials in fit
+    mode paper at precision float32, same seeds."""
     return _replaced(gpal, "parabola", LOCAL, choices.rows("parabola", LOCAL))
 
 
@@ -42,9 +44,9 @@ def noiseless_thinned_spiral(gpal: Results, choices: Results) -> Results | None:
     return _replaced(twin, "parabola_noisy", ("spiral", "2"), thinned)
 
 
-#: The scripts fit afresh at every sample (in float32, which gpal does not run).
+#: The scripts fit afresh at every sample, in float32 (D24).
 FRESH_FITS = Choice(
-    "a fresh fit at every sample (fit mode paper; the scripts' float32 not run)", fresh_fits
+    "a fresh float32 fit at every sample (fit mode paper, precision float32; D24)", fresh_fits
 )
 #: D2 and D23 on the noisy parabola.
 NOISELESS_THINNED_SPIRAL = Choice(

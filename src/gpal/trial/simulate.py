@@ -26,7 +26,7 @@ from gpal.config.settings import sample_budget, walk_problem
 from gpal.data.surfaces import Surface
 from gpal.gp.learner import FitRecord, Learner
 from gpal.gp.posterior import GridPosterior
-from gpal.gp.schedule import MODES, FitSettings
+from gpal.gp.schedule import MODES, FitSettings, precision_problem
 from gpal.stopping import TruthFreeTrace, make_rule
 from gpal.strategies import StepView, Strategy, make_strategy, parse_horizon
 from gpal.strategies.plugins import STEP_SECONDS, check_step_seconds, plugin_file
@@ -129,6 +129,9 @@ class TrialConfig:
             raise TrialConfigError(
                 f"fit mode {self.fit.mode!r} is unknown: use {' or '.join(MODES)}"
             )
+        problem = precision_problem(self.fit.mode, self.fit.precision)
+        if problem:
+            raise TrialConfigError(problem)
         if self.stop is not None:
             make_rule(self.stop, self.stopping)  # an unknown rule or parameter: one line
 

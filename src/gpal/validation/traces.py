@@ -16,10 +16,8 @@ import pandas as pd
 import pyarrow.parquet as pq
 
 from gpal.database.metrics import MIN_SETTLED, SurfaceFacts, trial_metrics
+from gpal.gp.schedule import MODES
 from gpal.validation.rule import METRICS
-
-MODES = ("paper", "fast")
-
 
 TRACE_RE = re.compile(
     r"fit=(?P<mode>[^/]+)/surface=(?P<surface>[^/]+)/strategy=gpal/"
