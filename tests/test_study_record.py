@@ -29,6 +29,24 @@ def test_a_folder_without_a_record_takes_any_study(tmp_path: Path) -> None:
     assert folder_problem(tmp_path, study_record(CONFIG, TRIALS)) is None
 
 
+def test_a_folder_without_a_record_but_with_traces_the_run_does_not_plan_is_refused(
+    tmp_path: Path,
+) -> None:
+    """Traces but no record (a study nobody recorded): a run that plans all of them may
+    write there; one that plans fewer is refused, naming a trace it would drop."""
+    for trial in TRIALS:
+        (tmp_path / "traces" / trial).parent.mkdir(parents=True, exist_ok=True)
+        (tmp_path / "traces" / trial).write_bytes(b"")
+    assert folder_problem(tmp_path, study_record(CONFIG, TRIALS)) is None
+    problem = folder_problem(tmp_path, study_record(CONFIG, TRIALS[:1]))
+    assert problem == (
+        f"{tmp_path}/ holds 2 traces and no study record (study.json); this config does not "
+        f"plan 1 of them (e.g. {TRIALS[1]}), which its database and figures would lose: give "
+        "this config its own results_dir (or --config results_dir=results/NAME), or remove "
+        f"{tmp_path / 'traces'} to let it replace them"
+    )
+
+
 def test_the_same_study_and_a_larger_one_may_write(tmp_path: Path) -> None:
     _study(tmp_path)
     assert folder_problem(tmp_path, study_record(CONFIG, TRIALS)) is None

@@ -6,7 +6,8 @@ each strategy's own fit) and the trials it plans. Before any job, a run whose se
 differ from the folder's record, or that plans fewer trials than the record (its
 database and figures would be rebuilt without the others), is refused in one line that
 names the difference and the way out: a results folder of its own. A run that adds
-trials to the same settings extends the study.
+trials to the same settings extends the study. A folder without a record is taken unless
+it holds traces the run does not plan (another study, recorded by nobody).
 """
 
 from __future__ import annotations
@@ -73,11 +74,28 @@ def read_record(folder: Path) -> dict[str, Any] | None:
     return record
 
 
+def _unrecorded_problem(folder: Path, record: Mapping[str, Any]) -> str | None:
+    """Why a run with ``record`` must not write into ``folder``, which has no record: it
+    holds traces this run does not plan, of a study nobody recorded (its database and
+    figures would be rebuilt without them). None if every trace there is planned."""
+    traces = folder / "traces"
+    held = {p.relative_to(traces).as_posix() for p in traces.glob("**/*.parquet")}
+    unplanned = sorted(held - set(record["trials"]))
+    if not unplanned:
+        return None
+    return (
+        f"{folder}/ holds {len(held)} traces and no study record ({RECORD}); this config "
+        f"does not plan {len(unplanned)} of them (e.g. {unplanned[0]}), which its database "
+        f"and figures would lose: give this config its own results_dir (or --config "
+        f"results_dir=results/NAME), or remove {traces} to let it replace them"
+    )
+
+
 def folder_problem(folder: Path, record: Mapping[str, Any]) -> str | None:
     """Why a run with ``record`` must not write into ``folder`` (None: it may)."""
     held = read_record(folder)
     if held is None:
-        return None
+        return _unrecorded_problem(folder, record)
     way_out = (
         f"give this config its own results_dir (or --config results_dir=results/NAME), or "
         f"remove {folder / RECORD} to let it replace that study"
