@@ -73,6 +73,8 @@ def test_fewer_trials_than_the_folders_study_are_refused(tmp_path: Path) -> None
     _study(tmp_path)
     problem = folder_problem(tmp_path, study_record(CONFIG, TRIALS[:1]))
     assert "holds a study of 2 trials and this config plans 1 of them" in problem
+    # the way out removes the traces too, so that following it is one step
+    assert f"remove {tmp_path / RECORD} and {tmp_path / 'traces'} to let it" in problem
     assert TRIALS[1] in problem
 
 

@@ -96,9 +96,12 @@ def folder_problem(folder: Path, record: Mapping[str, Any]) -> str | None:
     held = read_record(folder)
     if held is None:
         return _unrecorded_problem(folder, record)
+    dropped = set(held["trials"]) - set(record["trials"])
+    # a run that plans fewer trials also needs the traces gone (_unrecorded_problem)
+    remove = f"{folder / RECORD} and {folder / 'traces'}" if dropped else f"{folder / RECORD}"
     way_out = (
         f"give this config its own results_dir (or --config results_dir=results/NAME), or "
-        f"remove {folder / RECORD} to let it replace that study"
+        f"remove {remove} to let it replace that study"
     )
     theirs, ours = _flat(held["settings"]), _flat(record["settings"])
     keys = sorted(theirs.keys() | ours.keys())
@@ -110,7 +113,6 @@ def folder_problem(folder: Path, record: Mapping[str, Any]) -> str | None:
             f"{folder}/ holds another study's results ({key} is {theirs.get(key)!r} there, "
             f"{ours.get(key)!r} here{more}): {way_out}"
         )
-    dropped = set(held["trials"]) - set(record["trials"])
     if dropped:
         return (
             f"{folder}/ holds a study of {len(held['trials'])} trials and this config plans "
