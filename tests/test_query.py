@@ -211,3 +211,31 @@ def test_a_database_from_a_newer_duckdb_is_one_line(database: Path, tmp_path: Pa
     line = _one_line(run_gpal("query", "--database", str(newer), "SELECT 1", cwd=tmp_path))
     assert f"database {newer} was written by a newer DuckDB" in line
     assert "storage version 5000" in line and "snakemake -j2" in line
+
+
+def _duckdb_cli() -> list[str] | None:
+    """The ``duckdb`` command-line client to test: GPAL_DUCKDB_CLI (a path), else one on
+    the PATH; None if there is neither (it is not a dependency of gpal)."""
+    import os
+
+    path = os.environ.get("GPAL_DUCKDB_CLI") or shutil.which("duckdb")
+    return [path] if path else None
+
+
+@pytest.mark.skipif(_duckdb_cli() is None, reason="no duckdb command-line client to test")
+def test_the_duckdb_command_line_client_reads_the_database_read_only(database: Path) -> None:
+    """What the README promises of the ``duckdb`` client (``pip install duckdb-cli``): it
+    opens gpal's database read-only and gets the same rows as the Python package."""
+    import subprocess
+
+    cli = _duckdb_cli()
+    assert cli is not None
+    sql = "SELECT horizon, count(*) AS n FROM metrics GROUP BY 1 ORDER BY 1"
+    out = subprocess.run(
+        [*cli, "-readonly", "-csv", str(database), "-c", sql],
+        capture_output=True, text=True, timeout=60,
+    )  # fmt: skip
+    assert out.returncode == 0, out.stderr
+    with duckdb.connect(str(database), read_only=True) as con:
+        rows = con.execute(sql).fetchall()
+    assert out.stdout.split() == ["horizon,n", *[f"{h},{n}" for h, n in rows]]
