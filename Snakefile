@@ -32,6 +32,7 @@ for strategy_rules in sorted(Path(workflow.basedir, "workflow/rules/strategies")
     include: strategy_rules
 
 
+fill_strategy_defaults()
 check_plan(config)
 check_results_folder()
 

@@ -104,10 +104,14 @@ def test_the_readmes_horizon_enum_is_the_default_studys_horizons_in_order() -> N
     the default config runs (and its validation), in the database's order."""
     import yaml
 
+    from gpal.config.plan import with_declared_horizons
+    from gpal.strategies import REGISTRY
     from gpal.strategies.horizons import horizon_order
 
     config = yaml.safe_load((REPO / "workflow" / "config.yaml").read_text())
-    horizons = {h for entry in config["strategies"].values() for h in entry["horizons"]}
+    declared = {name: info.horizons for name, info in REGISTRY.items()}
+    strategies = with_declared_horizons(config["strategies"], declared)
+    horizons = {h for entry in strategies.values() for h in entry["horizons"]}
     readme = (REPO / "README.md").read_text()
     stated = re.search(r"\(the default study's: ([^)]*)\)", readme)
     assert stated, "README no longer states the default study's horizons"

@@ -26,10 +26,15 @@ pytestmark = pytest.mark.pipeline
 
 def expected_trials(config_paths: list[Path]) -> int:
     """Trials the merged config asks for: surfaces x sum over strategies of horizons x seeds."""
+    from gpal.config.plan import with_declared_horizons
+    from gpal.strategies import REGISTRY
+
     merged: dict = {}
     for path in config_paths:
         _merge(merged, yaml.safe_load(path.read_text()))
-    per_surface = sum(len(s["horizons"]) * s["seeds"] for s in merged["strategies"].values())
+    declared = {name: info.horizons for name, info in REGISTRY.items()}
+    strategies = with_declared_horizons(merged["strategies"], declared)
+    per_surface = sum(len(s["horizons"]) * s["seeds"] for s in strategies.values())
     return len(merged["surfaces"]) * per_surface
 
 

@@ -110,11 +110,12 @@ trial:
   # file holding `trial: {fit: {mode: paper}}` and a results_dir of its own with --configfile.
   fit: {}
 
-# Strategy -> horizons (cells, or "global") and number of seeds (0..seeds-1).
+# Strategy -> number of seeds (0..seeds-1) and horizons (cells, or "global"; unset: every
+# horizon the strategy declares in its @register, e.g. gpal 1, 3, global).
 strategies:
-  spiral: {horizons: ["1", "2", "4"], seeds: 2}
-  boustrophedon: {horizons: ["1", "2", "5", "10"], seeds: 2}
-  gpal: {horizons: ["1", "3", "global"], seeds: 6}
+  spiral: {seeds: 2}
+  boustrophedon: {seeds: 2}
+  gpal: {seeds: 6}
 
 # metrics: {min_settled: N}: how many models a converged trial's RMSE must stay settled
 # for (default gpal.database.metrics.MIN_SETTLED).

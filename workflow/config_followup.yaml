@@ -14,5 +14,5 @@ strategies:
   spiral: {seeds: 0}
   boustrophedon: {seeds: 0}
   gpal: {seeds: 0}
-  gpal_jump: {horizons: ["1", "2", "3", "5", "7", "10", "global"], seeds: 10}
-  gpal_norm: {horizons: ["global"], seeds: 10}
+  gpal_jump: {seeds: 10}
+  gpal_norm: {seeds: 10}

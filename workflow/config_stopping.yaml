@@ -11,4 +11,4 @@ trial:
 strategies:
   spiral: {seeds: 0}
   boustrophedon: {seeds: 0}
-  gpal: {horizons: ["1", "3", "global"], seeds: 24}
+  gpal: {seeds: 24}

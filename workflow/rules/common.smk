@@ -50,6 +50,17 @@ def check_plan(config):
         raise config_error(err) from None
 
 
+def fill_strategy_defaults():
+    """Give each strategy entry that names no horizons the ones its strategy declares
+    (gpal.config.plan.with_declared_horizons): once every strategy rule file, and so every
+    plugin, is included."""
+    from gpal.config import plan
+    from gpal.strategies import REGISTRY
+
+    declared = {name: info.horizons for name, info in REGISTRY.items()}
+    config["strategies"] = plan.with_declared_horizons(config["strategies"], declared)
+
+
 def check_config_files():
     """Each config file this run merges names every key once: YAML would keep the last
     of two silently (else one line, then exit 1). Their syntax was checked before they
@@ -77,8 +88,9 @@ def fill_metrics_defaults():
 
 
 fill_metrics_defaults()
-# check_plan(config) runs in the Snakefile, once the strategy rule files (and the plugin
-# files they name) are included: it needs every strategy's declared horizons.
+# fill_strategy_defaults() and check_plan(config) run in the Snakefile, once the strategy
+# rule files (and the plugin files they name) are included: they need every strategy's
+# declared horizons.
 
 #: Every rule's outputs (and logs) go under the config's results folder, so that each
 #: study config (workflow/config_jump.yaml, workflow/config_followup.yaml) has its own;

@@ -124,9 +124,10 @@ properties:
     additionalProperties:
       type: object
       additionalProperties: false
-      required: [horizons, seeds]
+      required: [seeds]
       properties:
         horizons:
+          description: "default: every horizon the strategy declares (@register)"
           type: array
           minItems: 1
           uniqueItems: true

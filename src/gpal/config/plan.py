@@ -58,6 +58,21 @@ def strategy_fit(config: Config, strategy: str) -> dict[str, Any]:
     return {**config["trial"]["fit"], **config["strategies"].get(strategy, {}).get("fit", {})}
 
 
+def with_declared_horizons(
+    strategies: Mapping[str, Mapping[str, Any]], declared: Mapping[str, Iterable[str]]
+) -> dict[str, dict[str, Any]]:
+    """The config's ``strategies``, each entry that names no ``horizons`` given the ones
+    its strategy declares (``declared``: name -> ``@register(horizons=...)``), so that a
+    config need not copy them; a strategy not in ``declared`` is left as it is (the
+    workflow names its missing rule file)."""
+    return {
+        name: {"horizons": list(declared[name]), **entry}
+        if "horizons" not in entry and name in declared
+        else dict(entry)
+        for name, entry in strategies.items()
+    }
+
+
 def fit_mode(config: Config, strategy: str) -> str:
     """The fit mode a strategy's trials run in (the schedule's default if none is set)."""
     return strategy_fit(config, strategy).get("mode", DEFAULT_MODE)
