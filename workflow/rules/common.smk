@@ -88,9 +88,9 @@ def fill_metrics_defaults():
 
 
 fill_metrics_defaults()
-# fill_strategy_defaults() and check_plan(config) run in the Snakefile, once the strategy
-# rule files (and the plugin files they name) are included: they need every strategy's
-# declared horizons.
+# fill_strategy_defaults() and check_plan(config) run in the Snakefile, once the
+# strategies' rule files (and the plugin files they name) are included: they need every
+# strategy's declared horizons.
 
 #: Every rule's outputs (and logs) go under the config's results folder, so that each
 #: study config (workflow/config_jump.yaml, workflow/config_followup.yaml) has its own;
