@@ -52,8 +52,8 @@ def check_plan(config):
 
 def fill_strategy_defaults():
     """Give each strategy entry that names no horizons the ones its strategy declares
-    (gpal.config.plan.with_declared_horizons): once every strategy rule file, and so every
-    plugin, is included."""
+    (gpal.config.plan.with_declared_horizons), once every strategy is registered (the
+    strategies' files included, and with them every plugin)."""
     from gpal.config import plan
     from gpal.strategies import REGISTRY
 
