@@ -89,7 +89,7 @@ def fill_metrics_defaults():
 
 fill_metrics_defaults()
 # fill_strategy_defaults() and check_plan(config) run in the Snakefile, once the
-# strategies' rule files (and the plugin files they name) are included: they need every
+# strategies' files (and the plugin files they name) are included, for they need every
 # strategy's declared horizons.
 
 #: Every rule's outputs (and logs) go under the config's results folder, so that each
