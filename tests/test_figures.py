@@ -10,7 +10,9 @@ import pandas as pd
 from gpal.figures.style import curves_by_config, strategy_colour
 from gpal.strategies import REGISTRY, declared_configs
 
-BUILT_IN = ("spiral", "boustrophedon", "gpal", "gpal_jump", "gpal_norm", "spiral_thinned")
+BUILT_IN = (
+    "spiral", "boustrophedon", "gpal", "gpal_jump", "gpal_norm", "spiral_thinned", "gpal_disk"
+)  # fmt: skip
 
 
 def _curves(configs: list[tuple[str, str]]) -> pd.DataFrame:

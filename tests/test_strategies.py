@@ -1036,3 +1036,42 @@ def test_the_readmes_toy_strategy_is_found_where_the_readme_puts_it(tmp_path: Pa
         tmp_path / "plugins" / "other.py",
         tmp_path / "workflow" / "strategies" / "toy.py",
     ]
+
+
+# --- gpal_disk: the seed paper's scripts' NN / local rule (D7) ------------------------
+
+
+def _disk_view(position: int, visited: list[int], variance: np.ndarray) -> StepView:
+    grid = _grid(13, 13)
+    mask = np.zeros(grid.size, bool)
+    mask[visited] = True
+    return StepView(grid, position, mask, 3, np.zeros(grid.size), variance)
+
+
+def test_gpal_disk_scores_every_cell_of_its_3_sqrt3_disk_visited_ones_included() -> None:
+    strategy = REGISTRY["gpal_disk"].factory(_grid(13, 13), 3)
+    centre = 6 * 13 + 6
+    view = _disk_view(centre, [centre], np.zeros(169))
+    cells = strategy.candidates(view)
+    # di^2 + dj^2 <= 27: (5, 1) is inside (26), (5, 2) (29) and (4, 4) (32) are not
+    offsets = {(int(c) // 13 - 6, int(c) % 13 - 6) for c in cells}
+    assert (5, 1) in offsets and (4, 3) in offsets and (0, 0) in offsets
+    assert (5, 2) not in offsets and (4, 4) not in offsets and (6, 0) not in offsets
+    assert len(cells) == 89  # 11 + 2 x (11 + 9 + 9 + 7 + 3), row by row
+    # a visited cell can be the target: the scripts argmax their whole disk
+    variance = np.zeros(169)
+    variance[centre + 1] = 1.0
+    view = _disk_view(centre, [centre, centre + 1], variance)
+    assert strategy.target(view) == centre + 1
+
+
+def test_gpal_disk_steps_toward_its_target_or_to_the_disks_cell_nearest_that_step() -> None:
+    strategy = REGISTRY["gpal_disk"].factory(_grid(13, 13), 3)
+    centre = 6 * 13 + 6
+    variance = np.zeros(169)
+    target = centre + 5  # (6, 11): five cells along x2, inside the disk
+    variance[target] = 1.0
+    assert strategy.next_cell(_disk_view(centre, [centre], variance)) == centre + 1
+    # that neighbour visited: the disk's unvisited cell nearest to it (ties: lowest index)
+    after = strategy.next_cell(_disk_view(centre, [centre, centre + 1], variance))
+    assert after == centre + 1 - 13  # (5, 7), at 1 dx from (6, 7), before (6, 8) and (7, 7)

@@ -4,4 +4,5 @@ results_dir: results/reference_tiny/choices
 surface_budgets: {parabola: 14}
 strategies:
   gpal: {horizons: ["3"], seeds: 1, fit: {mode: paper}}
+  gpal_disk: {seeds: 1}
   spiral_thinned: {horizons: ["2"], seeds: 1}

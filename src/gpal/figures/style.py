@@ -39,8 +39,9 @@ STRATEGY_COLOURS = {
     "gpal_jump": "tab:red",
     "gpal_norm": "tab:purple",
     "spiral_thinned": "tab:cyan",
+    "gpal_disk": "tab:olive",
 }
-SPARE_COLOURS = ("tab:brown", "tab:pink", "tab:olive", "tab:gray")
+SPARE_COLOURS = ("tab:brown", "tab:pink", "tab:gray")
 #: Line styles by horizon rank (numeric order), for the learning curves.
 #: One line style per horizon a built-in strategy declares (none shared, so no two curves
 #: of one strategy look alike), fixed by the horizon itself, so it is the same in every

@@ -5,9 +5,9 @@ and gpal does not, re-checked on gpal's trials with each documented departure
 Each choice is attached to its claim in :mod:`gpal.studies.paper.claims`. It says which
 departures it switches and how, from gpal's own trials and the trials of
 ``workflow/config_scripts_choices.yaml``: gpal run with the scripts' choices on the
-noiseless parabola (their thinned spiral, D23; a fresh float32 fit at every sample,
-D24). When the claim then holds, the miss is a demonstrated departure of gpal's, not a
-defect.
+noiseless parabola (their thinned spiral, D23; their local's disk and step, D7; a fresh
+float32 fit at every sample, D24). When the claim then holds, the miss is a demonstrated
+departure of gpal's, not a defect.
 """
 
 from __future__ import annotations
@@ -30,10 +30,11 @@ def _replaced(results: Results, surface: str, config: Config, by: pd.DataFrame) 
     return Results(pd.concat([t[~mine], stand_in], ignore_index=True), results.label)
 
 
-def fresh_fits(gpal: Results, choices: Results) -> Results | None:
-    """The scripts' fit, a fresh float32 fit at every sample: gpal's local trials in fit
-    mode paper at precision float32, same seeds."""
-    return _replaced(gpal, "parabola", LOCAL, choices.rows("parabola", LOCAL))
+def scripts_local(gpal: Results, choices: Results) -> Results | None:
+    """The scripts' GPAL local as their code runs it: their disk and step (``gpal_disk``
+    3, D7) with a fresh float32 fit at every sample (fit mode paper, precision float32,
+    D24), standing in for gpal's local trials, same seeds."""
+    return _replaced(gpal, "parabola", LOCAL, choices.rows("parabola", ("gpal_disk", "3")))
 
 
 def noiseless_thinned_spiral(gpal: Results, choices: Results) -> Results | None:
@@ -44,9 +45,11 @@ def noiseless_thinned_spiral(gpal: Results, choices: Results) -> Results | None:
     return _replaced(twin, "parabola_noisy", ("spiral", "2"), thinned)
 
 
-#: The scripts fit afresh at every sample, in float32 (D24).
-FRESH_FITS = Choice(
-    "a fresh float32 fit at every sample (fit mode paper, precision float32; D24)", fresh_fits
+#: The scripts' local: their disk and step (D7), a fresh float32 fit at every sample (D24).
+SCRIPTS_LOCAL = Choice(
+    "D7 + D24 (the scripts' local: variance in a 3 sqrt(3) dx disk, visited cells included, "
+    "and their step, gpal_disk 3; a fresh float32 fit at every sample)",
+    scripts_local,
 )
 #: D2 and D23 on the noisy parabola.
 NOISELESS_THINNED_SPIRAL = Choice(

@@ -40,10 +40,14 @@ class SciencePolicy:
         inside the horizon)."""
         raise NotImplementedError
 
+    def candidates(self, view: StepView) -> np.ndarray:
+        """The cells the target is chosen from: the unvisited cells inside the horizon."""
+        return view.unvisited(view.within_horizon())
+
     def target(self, view: StepView) -> int | None:
-        """The unvisited cell of highest score within the horizon (lowest index on ties),
-        or None if the horizon holds no unvisited cell."""
-        cells = np.sort(view.unvisited(view.within_horizon()))
+        """The candidate cell of highest score (:meth:`candidates`, lowest index on ties),
+        or None if there is no candidate."""
+        cells = np.sort(self.candidates(view))
         if cells.size == 0:
             return None
         scores = np.asarray(self.score(view, cells), dtype=float)

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from gpal.reference.choices import FRESH_FITS, NOISELESS_THINNED_SPIRAL
+from gpal.reference.choices import NOISELESS_THINNED_SPIRAL, SCRIPTS_LOCAL
 from gpal.strategies import declared_configs
 from gpal.studies.causes import Statistic, of_summaries
 from gpal.studies.verdicts import (
@@ -159,7 +159,7 @@ CLAIMS: tuple[Claim, ...] = (
           lowest("parabola", LOCAL, DISTANCE, (*BLIND, *GPAL), compat=C_DISTANCE)),
     Claim("parabola", "The GPAL local strategy consistently converges to less RMS error (0.011 – "
           "0.024)", "0.011-0.024", in_range("parabola", LOCAL, RMSE, 0.011, 0.024, compat=C_RMSE),
-          choice=FRESH_FITS),
+          choice=SCRIPTS_LOCAL),
     Claim("parabola", "... converges to less RMS error ... than any other strategy", "lowest RMSE",
           lowest("parabola", LOCAL, RMSE, (*BLIND, *GPAL), compat=C_RMSE)),
     Claim("parabola", "All strategies can precisely locate the global minimum.", "100 % of trials",
