@@ -9,10 +9,8 @@ from typing import ClassVar
 import numpy as np
 import pandas as pd
 import pytest
-import yaml
 
 from gpal import stopping
-from gpal.config.settings import CONFIG_SCHEMA_FILE
 from gpal.database.metrics import settle
 from gpal.stopping import (
     OTHER_COLUMNS,
@@ -248,17 +246,54 @@ def test_bad_rule_settings_are_one_line_errors(case: str) -> None:
     assert "\n" not in message and all(n in message for n in needles), message
 
 
-def test_the_config_schema_lists_exactly_the_registered_rules() -> None:
-    schema = yaml.safe_load(CONFIG_SCHEMA_FILE.read_text())
-    section = schema["properties"]["stopping"]["properties"]
-    assert set(section["stop"]["enum"]) == {None, *RULES}
-    assert set(schema["$defs"]["stopping_rules"]["properties"]) == set(RULES)
-    assert set(section["evaluation"]["properties"]["candidates"]["properties"]) == set(RULES)
-    for name, info in RULES.items():
-        params = schema["$defs"]["stopping_rules"]["properties"][name]["properties"]
-        assert set(params) == set(info.parameters), name
-    members = schema["$defs"]["rule_list"]["items"]["enum"]
-    assert set(members) == set(RULES) - {"all_of"}
+def test_the_config_schema_takes_the_stopping_rules_from_the_registry() -> None:
+    """The stopping part of the config schema is built from the registered rules: a rule
+    registered here is accepted with its parameters, and a bad value, an unknown
+    parameter or a combined rule inside a combined rule is refused in one line."""
+    from gpal.config.settings import SettingsError, check_stopping_section
+    from gpal.stopping.base import RULES as REGISTERED
+    from gpal.stopping.base import register_rule
+
+    def section(**rules: object) -> dict:
+        return {
+            "stop": None,
+            "rules": rules,
+            "evaluation": {"strategies": ["gpal"], "candidates": {}},
+        }
+
+    check_stopping_section(section(mean_change={"threshold": 0.02, "window": 3}))
+    for bad, needle in (
+        (section(mean_change={"threshold": -1.0}), "threshold"),
+        (section(mean_change={"window": 2.5}), "window"),
+        (section(mean_change={"span": 3}), "span"),
+        (section(all_of={"rules": ["mean_change", "all_of"]}), "all_of"),
+    ):
+        with pytest.raises(SettingsError, match=needle) as err:
+            check_stopping_section(bad)
+        assert "\n" not in str(err.value)
+
+    @register_rule("test_schema_rule")
+    @dataclasses.dataclass(frozen=True)
+    class SchemaRule:
+        """A rule registered by this test only."""
+
+        level: float = 0.5
+        needs: ClassVar[tuple[str, ...]] = ("y_obs",)
+
+        def stop_flags(self, trace: TruthFreeTrace) -> np.ndarray:
+            return np.zeros(len(trace), dtype=bool)
+
+    try:
+        ok = section(test_schema_rule={"level": 0.2})
+        ok["stop"] = "test_schema_rule"
+        ok["evaluation"]["candidates"] = {"test_schema_rule": {"level": [0.1, 0.2]}}
+        check_stopping_section(ok)
+        with pytest.raises(SettingsError, match="level"):
+            check_stopping_section(section(test_schema_rule={"level": 0}))
+    finally:
+        del REGISTERED["test_schema_rule"]
+    with pytest.raises(SettingsError, match="test_schema_rule"):
+        check_stopping_section(ok)
 
 
 def test_rules_are_frozen_dataclasses_with_documented_defaults() -> None:

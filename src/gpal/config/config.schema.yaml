@@ -205,8 +205,7 @@ properties:
     required: [stop, rules, evaluation]
     properties:
       stop:
-        description: "a rule that ends every trial early; null: the budget ends it (the paper's design)"
-        enum: [null, loo_settle, mean_change, variance_ratio, all_of]
+        description: "a rule that ends every trial early; null: the budget ends it (the paper's design); the allowed names come from the registered rules (gpal.stopping.RULES)"
       rules: {$ref: "#/$defs/stopping_rules"}
       evaluation:
         type: object
@@ -221,35 +220,7 @@ properties:
           candidates:
             type: object
             additionalProperties: false
-            description: "per rule, per parameter: the values tried on the choosing half"
-            properties:
-              loo_settle:
-                type: object
-                additionalProperties: false
-                properties:
-                  band_fraction: {type: array, minItems: 1, items: {type: number, exclusiveMinimum: 0}}
-                  window: {type: array, minItems: 1, items: {type: integer, minimum: 1}}
-              mean_change:
-                type: object
-                additionalProperties: false
-                properties:
-                  threshold: {type: array, minItems: 1, items: {type: number, exclusiveMinimum: 0}}
-                  window: {type: array, minItems: 1, items: {type: integer, minimum: 1}}
-              variance_ratio:
-                type: object
-                additionalProperties: false
-                properties:
-                  threshold: {type: array, minItems: 1, items: {type: number, exclusiveMinimum: 0}}
-                  window: {type: array, minItems: 1, items: {type: integer, minimum: 1}}
-              all_of:
-                type: object
-                additionalProperties: false
-                description: "empty: the product of its members' candidates"
-                properties:
-                  rules:
-                    type: array
-                    minItems: 1
-                    items: {$ref: "#/$defs/rule_list"}
+            description: "per rule, per parameter: the values tried on the choosing half (a combined rule without any: the product of its members' candidates); the properties come from the registered rules' parameters"
 $defs:
   reference_study:
     type: object
@@ -296,36 +267,12 @@ $defs:
   stopping_rules:
     type: object
     additionalProperties: false
-    description: "parameters of the stopping rules (defaults: src/gpal/stopping/<rule>.py)"
-    properties:
-      loo_settle:
-        type: object
-        additionalProperties: false
-        properties:
-          band_fraction: {type: number, exclusiveMinimum: 0}
-          window: {type: integer, minimum: 1}
-      mean_change:
-        type: object
-        additionalProperties: false
-        properties:
-          threshold: {type: number, exclusiveMinimum: 0}
-          window: {type: integer, minimum: 1}
-      variance_ratio:
-        type: object
-        additionalProperties: false
-        properties:
-          threshold: {type: number, exclusiveMinimum: 0}
-          window: {type: integer, minimum: 1}
-      all_of:
-        type: object
-        additionalProperties: false
-        properties:
-          rules: {$ref: "#/$defs/rule_list"}
+    description: "parameters of the stopping rules (defaults: src/gpal/stopping/<rule>.py); the properties come from the registered rules (gpal.stopping.RULES)"
   rule_list:
     type: array
     minItems: 2
     uniqueItems: true
-    items: {enum: [loo_settle, mean_change, variance_ratio]}
+    description: "the rules a combined rule is made of; the allowed names are the registered rules that are not combined ones"
   surface:
     type: string
     description: a surface name; the workflow sets the allowed names from the catalog

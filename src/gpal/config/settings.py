@@ -42,6 +42,7 @@ def config_schema(surface_names: Iterable[str] = ()) -> dict:
     (:data:`gpal.figures.formats.FIGURE_FORMATS`): a fresh copy, which the caller may
     change."""
     schema = copy.deepcopy(_parsed_schema())
+    _add_stopping_rules(schema)
     schema["$defs"]["fit"]["properties"]["mode"]["enum"] = list(MODES)
     schema["$defs"]["fit"]["properties"]["precision"]["enum"] = list(PRECISIONS)
     figures = schema["properties"]["figures"]["properties"]
@@ -50,6 +51,33 @@ def config_schema(surface_names: Iterable[str] = ()) -> dict:
     if names:
         schema["$defs"]["surface"]["enum"] = names
     return schema
+
+
+def _add_stopping_rules(schema: dict) -> None:
+    """Fill the stopping part of ``schema`` from the registered rules
+    (:data:`gpal.stopping.RULES`): the names ``stopping.stop`` allows, each rule's
+    parameters in ``stopping.rules`` (:attr:`~gpal.stopping.base.RuleInfo.parameter_schemas`)
+    and, as lists of values, in ``stopping.evaluation.candidates``, and the rules a
+    combined rule may be made of."""
+    from gpal.stopping import RULES
+
+    def rule_object(properties: dict) -> dict:
+        return {"type": "object", "additionalProperties": False, "properties": properties}
+
+    params = {name: info.parameter_schemas for name, info in RULES.items()}
+    defs = schema["$defs"]
+    defs["stopping_rules"]["properties"] = {name: rule_object(p) for name, p in params.items()}
+    defs["rule_list"]["items"] = {
+        "enum": [name for name, info in RULES.items() if "rules" not in info.parameters]
+    }
+    stopping = schema["properties"]["stopping"]["properties"]
+    stopping["stop"]["enum"] = [None, *RULES]
+    stopping["evaluation"]["properties"]["candidates"]["properties"] = {
+        name: rule_object(
+            {key: {"type": "array", "minItems": 1, "items": value} for key, value in p.items()}
+        )
+        for name, p in params.items()
+    }
 
 
 def config_error(message: object) -> SystemExit:

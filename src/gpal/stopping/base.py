@@ -143,6 +143,26 @@ class RuleInfo:
     def parameters(self) -> tuple[str, ...]:
         return tuple(f.name for f in dataclasses.fields(self.factory) if f.init)
 
+    @property
+    def parameter_schemas(self) -> dict[str, dict[str, object]]:
+        """The JSON schema of each parameter's value, from the type of its default: a
+        float a positive number and an int a positive integer (what :func:`positive`
+        checks in every rule), a tuple of names a list of other rules
+        (``#/$defs/rule_list`` of the config schema)."""
+        schemas: dict[str, dict[str, object]] = {}
+        for f in dataclasses.fields(self.factory):
+            if not f.init:
+                continue
+            if isinstance(f.default, bool) or not isinstance(f.default, float | int | tuple):
+                raise TypeError(f"stopping rule {self.name}: parameter {f.name} has no schema")
+            if isinstance(f.default, tuple):
+                schemas[f.name] = {"$ref": "#/$defs/rule_list"}
+            elif isinstance(f.default, float):
+                schemas[f.name] = {"type": "number", "exclusiveMinimum": 0}
+            else:
+                schemas[f.name] = {"type": "integer", "minimum": 1}
+        return schemas
+
 
 RULES: dict[str, RuleInfo] = {}
 
