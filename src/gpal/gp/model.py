@@ -22,11 +22,12 @@ import gpytorch
 import torch
 from gpytorch.constraints import GreaterThan, Positive
 
-from gpal.gp.schedule import PRECISIONS
+from gpal.gp.schedule import DEFAULT_PRECISION, PRECISIONS
 
-DTYPE = torch.float64
 #: The torch dtype of each fit precision (:data:`gpal.gp.schedule.PRECISIONS`).
 DTYPES = {name: getattr(torch, name) for name in PRECISIONS}
+#: gpal's own precision (float64), in which fast mode and every default run compute.
+DTYPE = DTYPES[DEFAULT_PRECISION]
 MIN_NOISE = 1e-4
 #: Order of the unconstrained ("raw") parameters in a raw vector.
 RAW_NAMES = ("constant", "raw_outputscale", "raw_lengthscale1", "raw_lengthscale2", "raw_noise")
