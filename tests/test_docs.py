@@ -109,8 +109,7 @@ def test_the_readmes_horizon_enum_is_the_default_studys_horizons_in_order() -> N
     from gpal.strategies.horizons import horizon_order
 
     config = yaml.safe_load((REPO / "workflow" / "config.yaml").read_text())
-    declared = {name: info.horizons for name, info in REGISTRY.items()}
-    strategies = with_declared_horizons(config["strategies"], declared)
+    strategies = with_declared_horizons(config["strategies"], REGISTRY)
     horizons = {h for entry in strategies.values() for h in entry["horizons"]}
     readme = (REPO / "README.md").read_text()
     stated = re.search(r"\(the default study's: ([^)]*)\)", readme)

@@ -32,8 +32,7 @@ def expected_trials(config_paths: list[Path]) -> int:
     merged: dict = {}
     for path in config_paths:
         _merge(merged, yaml.safe_load(path.read_text()))
-    declared = {name: info.horizons for name, info in REGISTRY.items()}
-    strategies = with_declared_horizons(merged["strategies"], declared)
+    strategies = with_declared_horizons(merged["strategies"], REGISTRY)
     per_surface = sum(len(s["horizons"]) * s["seeds"] for s in strategies.values())
     return len(merged["surfaces"]) * per_surface
 

@@ -16,21 +16,17 @@ from gpal.strategies import REGISTRY
 CATALOG = load_catalog()
 
 
-#: Each strategy's declared horizons, which a config's entry takes where it names none.
-DECLARED = {name: info.horizons for name, info in REGISTRY.items()}
-
-
 @pytest.fixture
 def config() -> dict:
     """The default study's config as the workflow fills it (declared horizons)."""
     config = yaml.safe_load((REPO / "workflow" / "config.yaml").read_text())
-    config["strategies"] = plan.with_declared_horizons(config["strategies"], DECLARED)
+    config["strategies"] = plan.with_declared_horizons(config["strategies"], REGISTRY)
     return config
 
 
 def test_a_strategy_without_horizons_takes_the_declared_ones_and_a_list_is_kept() -> None:
     strategies = {"gpal": {"seeds": 2}, "spiral": {"horizons": ["2"], "seeds": 1}, "x": {}}
-    filled = plan.with_declared_horizons(strategies, DECLARED)
+    filled = plan.with_declared_horizons(strategies, REGISTRY)
     assert filled["gpal"] == {"horizons": ["1", "3", "global"], "seeds": 2}
     assert filled["spiral"] == {"horizons": ["2"], "seeds": 1}
     assert filled["x"] == {}  # unknown: the workflow names its missing rule file

@@ -57,8 +57,7 @@ def fill_strategy_defaults():
     from gpal.config import plan
     from gpal.strategies import REGISTRY
 
-    declared = {name: info.horizons for name, info in REGISTRY.items()}
-    config["strategies"] = plan.with_declared_horizons(config["strategies"], declared)
+    config["strategies"] = plan.with_declared_horizons(config["strategies"], REGISTRY)
 
 
 def check_config_files():

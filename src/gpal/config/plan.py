@@ -11,12 +11,15 @@ the field and the fix.
 from __future__ import annotations
 
 from collections.abc import Iterable, Mapping
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from gpal.config.settings import sample_budget, walk_problem
 from gpal.data.surfaces import SurfaceSpec, nominal_cells
 from gpal.database.metrics import MIN_SETTLED
 from gpal.gp.schedule import DEFAULT_MODE, DEFAULT_PRECISION, precision_problem
+
+if TYPE_CHECKING:
+    from gpal.strategies.base import StrategyInfo
 
 Config = Mapping[str, Any]
 Catalog = Mapping[str, SurfaceSpec]
@@ -59,15 +62,15 @@ def strategy_fit(config: Config, strategy: str) -> dict[str, Any]:
 
 
 def with_declared_horizons(
-    strategies: Mapping[str, Mapping[str, Any]], declared: Mapping[str, Iterable[str]]
+    strategies: Mapping[str, Mapping[str, Any]], registry: Mapping[str, StrategyInfo]
 ) -> dict[str, dict[str, Any]]:
     """The config's ``strategies``, each entry that names no ``horizons`` given the ones
-    its strategy declares (``declared``: name -> ``@register(horizons=...)``), so that a
-    config need not copy them; a strategy not in ``declared`` is left as it is (the
-    workflow names its missing rule file)."""
+    its strategy declares in ``registry`` (``@register(horizons=...)``), so that a config
+    need not copy them; a strategy not registered is left as it is (the workflow names
+    its missing rule file)."""
     return {
-        name: {"horizons": list(declared[name]), **entry}
-        if "horizons" not in entry and name in declared
+        name: {"horizons": list(registry[name].horizons), **entry}
+        if "horizons" not in entry and name in registry
         else dict(entry)
         for name, entry in strategies.items()
     }
