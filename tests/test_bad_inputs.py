@@ -371,14 +371,16 @@ CASES: dict[str, Case] = {
         ("horizon 'global' is not valid for boustrophedon", "use a positive integer"),
     ),
     "negative base seed": Case(
-        _trial("--settings-json", '{"base_seed": -3}'), ("base_seed -3 is negative", ">= 0")
+        _trial("--settings-json", '{"base_seed": -3}'),
+        ("--settings-json: base_seed: -3 is less than the minimum of 0", "use an integer >= 0"),
     ),
     "budget fraction 0": Case(
-        _trial("--settings-json", '{"budget_fraction": 0}'), ("budget_fraction 0", "(0, 1]")
+        _trial("--settings-json", '{"budget_fraction": 0}'),
+        ("--settings-json: budget_fraction: 0 is less than or equal", "in (0, 1], e.g. 0.5"),
     ),
     "budget fraction negative": Case(
         _trial("--settings-json", '{"budget_fraction": -0.25}'),
-        ("budget_fraction -0.25", "outside (0, 1]"),
+        ("budget_fraction: -0.25 is less than or equal", "in (0, 1], e.g. 0.5"),
     ),
     "n0 larger than the budget": Case(
         _trial("--settings-json", '{"n0": 50, "budget_fraction": 0.1}'),

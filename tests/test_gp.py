@@ -231,5 +231,5 @@ def test_a_float32_fit_outside_paper_mode_is_refused_in_one_line() -> None:
     with pytest.raises(TrialConfigError, match="runs in fit mode paper only") as error:
         TrialConfig("tiny", "gpal", "1", 0, fit=FitSettings(mode="fast", precision="float32"))
     assert "\n" not in str(error.value)
-    with pytest.raises(TrialConfigError, match="fit precision 'float16' is unknown"):
+    with pytest.raises(TrialConfigError, match=r"fit.precision: 'float16' is not one of"):
         TrialConfig("tiny", "gpal", "1", 0, fit=FitSettings(mode="paper", precision="float16"))

@@ -182,19 +182,22 @@ def test_noiseless_surface_observes_the_truth(make_surface: Factory) -> None:
     ("kwargs", "error", "text"),
     [
         ({"seed": -1}, TrialConfigError, "seed -1 is negative"),
-        ({"budget_fraction": 0.0}, TrialConfigError, "outside (0, 1]"),
-        ({"budget_fraction": 1.5}, TrialConfigError, "outside (0, 1]"),
-        ({"n0": 0}, TrialConfigError, "n0"),
+        ({"budget_fraction": 0.0}, TrialConfigError, "budget_fraction: 0.0 is less than or equal"),
+        ({"budget_fraction": 1.5}, TrialConfigError, "budget_fraction: 1.5 is greater than"),
+        ({"n0": 0}, TrialConfigError, "n0: 0 is less than the minimum of 1"),
         ({"horizon": "0"}, StrategyError, "positive integer"),
         ({"strategy": "spiral", "horizon": "global"}, StrategyError, "positive integer"),
         ({"strategy": "zigzag"}, StrategyError, "unknown strategy"),
-        ({"fit": FitSettings(mode="slow")}, TrialConfigError, "paper or fast"),
-        ({"budget_fraction": "half"}, TrialConfigError, "budget_fraction"),
-        ({"n0": 2.5}, TrialConfigError, "n0"),
-        ({"budget_samples": 0}, TrialConfigError, "budget_samples 0 is not a positive"),
-        ({"budget_samples": 10.5}, TrialConfigError, "budget_samples"),
-        ({"seed": "1"}, TrialConfigError, "seed"),
-        ({"fit": FitSettings(iterations="5")}, TrialConfigError, "iterations"),  # type: ignore[arg-type]
+        ({"fit": FitSettings(mode="slow")}, TrialConfigError, "fit.mode: 'slow' is not one of"),
+        ({"budget_fraction": "half"}, TrialConfigError, "budget_fraction: 'half' is not of type"),
+        ({"n0": 2.5}, TrialConfigError, "n0: 2.5 is not of type 'integer'"),
+        ({"budget_samples": 0}, TrialConfigError, "budget_samples: 0 is less than the minimum"),
+        ({"budget_samples": 10.5}, TrialConfigError, "budget_samples: 10.5 is not of type"),
+        ({"seed": "1"}, TrialConfigError, "seed '1' is not an integer"),
+        ({"fit": FitSettings(iterations="5")}, TrialConfigError, "fit.iterations: '5' is not of"),  # type: ignore[arg-type]
+        ({"variance_stop": -1.0}, TrialConfigError, "variance_stop: -1.0 is less than or equal"),
+        ({"n0": True}, TrialConfigError, "n0: True is not of type 'integer'"),
+        ({"stop": "nope"}, TrialConfigError, "stop: 'nope' is not one of"),
     ],
 )
 def test_trial_config_rejects_bad_settings(kwargs: dict, error: type, text: str) -> None:

@@ -15,9 +15,9 @@ from gpal.gp.schedule import DEFAULT_MODE, DEFAULT_PRECISION, MODES, FitSettings
 
 
 def _settings_from_json(text: str | None) -> dict[str, object]:
-    """Trial settings given as JSON, with its keys (and those of its ``fit``) checked
-    against :func:`gpal.config.settings.settings_json_schema`; the values are checked later."""
-    from gpal.config.settings import settings_json_schema
+    """Trial settings given as JSON, checked against the config's schema
+    (:func:`gpal.config.settings.check_trial_settings`: keys and values, one line)."""
+    from gpal.config.settings import check_trial_settings
 
     if not text:
         return {}
@@ -27,15 +27,7 @@ def _settings_from_json(text: str | None) -> dict[str, object]:
         fail(f"--settings-json is not valid JSON ({err.msg}): pass a JSON object")
     if not isinstance(settings, dict):
         fail("--settings-json must be a JSON object")
-    schema = settings_json_schema()
-    allowed = sorted(schema["properties"])
-    unknown = sorted(set(settings) - set(allowed))
-    if unknown:
-        fail(f"--settings-json has unknown key(s) {unknown}: allowed are {allowed}")
-    fit = settings.get("fit", {})
-    fit_names = sorted(schema["$defs"]["fit"]["properties"])
-    if not isinstance(fit, dict) or set(fit) - set(fit_names):
-        fail(f"--settings-json 'fit' must be an object with keys among {fit_names}")
+    check_trial_settings(settings)
     return settings
 
 
@@ -121,7 +113,6 @@ class _ProgressLine:
 def cmd_trial(args: argparse.Namespace) -> None:
     import torch
 
-    from gpal.config.settings import check_stopping_settings, check_trial_settings
     from gpal.strategies.plugins import check_step_seconds
     from gpal.trial.simulate import TrialConfig, run_trial
 
@@ -134,14 +125,13 @@ def cmd_trial(args: argparse.Namespace) -> None:
     fit_settings = dict(settings.pop("fit", {}))  # type: ignore[call-overload]
     if args.fit and fit_settings.get("mode", args.fit) != args.fit:
         fail(f"--fit {args.fit} contradicts fit.mode {fit_settings['mode']!r} in --settings-json")
-    fit = FitSettings(
-        **{**fit_settings, "mode": args.fit or fit_settings.get("mode", DEFAULT_MODE)}
-    )
     if args.stop and settings.get("stop", args.stop) != args.stop:
         fail(f"--stop {args.stop} contradicts stop {settings['stop']!r} in --settings-json")
     if args.stop:
         settings["stop"] = args.stop
-    check_stopping_settings(settings)
+    fit = FitSettings(
+        **{**fit_settings, "mode": args.fit or fit_settings.get("mode", DEFAULT_MODE)}
+    )
     config = TrialConfig(
         surface=args.surface,
         strategy=args.strategy,
@@ -150,7 +140,6 @@ def cmd_trial(args: argparse.Namespace) -> None:
         fit=fit,
         **settings,  # type: ignore[arg-type]
     )
-    check_trial_settings({**settings, "fit": fit_settings})  # what TrialConfig does not check
     if (args.shadow_every is None) != (args.shadow_out is None):
         fail("--shadow-every and --shadow-out go together: give both or neither")
     if args.shadow_every is not None:

@@ -1,3 +1,5 @@
+# `x-fix` (not a JSON Schema keyword, ignored by validation): the advice a one-line error
+# gives for a bad value of that key.
 $schema: "https://json-schema.org/draft/2020-12/schema"
 description: gpal workflow configuration
 type: object
@@ -112,10 +114,10 @@ properties:
     additionalProperties: false
     required: [base_seed, n0, budget_fraction, fit]
     properties:
-      base_seed: {type: integer, minimum: 0}
-      n0: {type: integer, minimum: 1}
-      budget_fraction: {type: number, exclusiveMinimum: 0, maximum: 1}
-      variance_stop: {type: ["number", "null"], exclusiveMinimum: 0}
+      base_seed: {type: integer, minimum: 0, x-fix: "use an integer >= 0"}
+      n0: {type: integer, minimum: 1, x-fix: "use an integer >= 1 (the paper uses 10)"}
+      budget_fraction: {type: number, exclusiveMinimum: 0, maximum: 1, x-fix: "use a fraction in (0, 1], e.g. 0.5"}
+      variance_stop: {type: ["number", "null"], exclusiveMinimum: 0, x-fix: "use a positive number, or null for none"}
       fit: {$ref: "#/$defs/fit"}
   strategies:
     type: object
@@ -264,6 +266,7 @@ $defs:
     type: integer
     minimum: 1
     description: a fixed number of samples per trial, initial walk included
+    x-fix: "use a positive number of samples, e.g. 109"
   stopping_rules:
     type: object
     additionalProperties: false

@@ -123,6 +123,11 @@ def config_file_problem(path: Path) -> str | None:
     return None
 
 
+#: The types a value nested in Snakemake's ``--config`` should have had, when it arrives
+#: as text (Snakemake passes nested values on as strings).
+TEXT_FROM_CONFIG = ("integer", "number", "boolean")
+
+
 def error_line(error: jsonschema.ValidationError, prefix: str = "config") -> str:
     """One line naming the offending key (or value) and the fix, for a jsonschema error."""
     where = ".".join(str(part) for part in error.absolute_path)
@@ -138,13 +143,16 @@ def error_line(error: jsonschema.ValidationError, prefix: str = "config") -> str
             f"{prefix}: {where}: {error.instance!r} is text, not a number: YAML reads an "
             f"exponent without a decimal point as text, write {_decimal(error.instance)}"
         )
-    if isinstance(error.instance, str) and wanted in ("integer", "number", "boolean"):
+    if prefix == "config" and isinstance(error.instance, str) and wanted in TEXT_FROM_CONFIG:
         return (
             f"{prefix}: {where}: {error.instance!r} is text, not {wanted}: values nested in "
             "--config (e.g. trial={n0: 12}) arrive as text; set them in a YAML file "
             "and pass it with --configfile"
         )
     message = " ".join(error.message.split())
+    fix = error.schema.get("x-fix") if isinstance(error.schema, Mapping) else None
+    if fix:  # the schema's own advice for this value (keyword x-fix, ignored by validation)
+        return f"{prefix}: {where or 'top level'}: {message}: {fix}"
     schema = f"gpal/config/{CONFIG_SCHEMA_FILE.name}"
     return f"{prefix}: {where or 'top level'}: {message}: fix it (see {schema})"
 
@@ -228,20 +236,6 @@ def settings_json_schema() -> dict:
 def check_trial_settings(settings: Mapping[str, object], prefix: str = "--settings-json") -> None:
     """A trial's settings against :func:`settings_json_schema`."""
     check(settings, settings_json_schema(), prefix)
-
-
-def check_stopping_settings(
-    settings: Mapping[str, object], prefix: str = "--settings-json"
-) -> None:
-    """A trial's ``stop`` (a rule name or null) and ``stopping`` (the rules' parameters)
-    alone, against their part of :func:`settings_json_schema`."""
-    schema = settings_json_schema()
-    wanted = {
-        "type": "object",
-        "properties": {key: schema["properties"][key] for key in ("stop", "stopping")},
-        "$defs": schema["$defs"],
-    }
-    check({k: v for k, v in settings.items() if k in ("stop", "stopping")}, wanted, prefix)
 
 
 def sample_budget(budget_fraction: float, budget_samples: int | None, cells: int) -> int:

@@ -84,10 +84,9 @@ class FitSettings:
 
 
 def precision_problem(mode: str, precision: str) -> str | None:
-    """What is wrong with a fit's precision in fit mode ``mode``, in one phrase with its
-    fix, or None: an unknown precision, or float32 outside paper mode."""
-    if precision not in PRECISIONS:
-        return f"fit precision {precision!r} is unknown: use {' or '.join(PRECISIONS)}"
+    """What is wrong with a fit's precision (one of :data:`PRECISIONS`, as the config
+    schema checks) in fit mode ``mode``, in one phrase with its fix, or None: float32
+    outside paper mode."""
     if precision != DEFAULT_PRECISION and mode != "paper":
         return (
             f"fit precision {precision} runs in fit mode paper only (fast mode's fit is "

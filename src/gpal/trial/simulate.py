@@ -22,11 +22,11 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 import pandas as pd
 
-from gpal.config.settings import sample_budget, walk_problem
+from gpal.config.settings import SettingsError, check_trial_settings, sample_budget, walk_problem
 from gpal.data.surfaces import Surface
 from gpal.gp.learner import FitRecord, Learner
 from gpal.gp.posterior import GridPosterior
-from gpal.gp.schedule import MODES, FitSettings, precision_problem
+from gpal.gp.schedule import FitSettings, precision_problem
 from gpal.stopping import TruthFreeTrace, make_rule
 from gpal.strategies import StepView, Strategy, make_strategy, parse_horizon
 from gpal.strategies.plugins import STEP_SECONDS, check_step_seconds, plugin_file
@@ -81,59 +81,39 @@ class TrialConfig:
     def __post_init__(self) -> None:
         object.__setattr__(self, "horizon", str(self.horizon))  # "3" and 3 are one horizon
         parse_horizon(self.strategy, self.horizon)
-        fit = self.fit
-        for name, value, kind, what in (
-            ("seed", self.seed, numbers.Integral, "an integer"),
-            ("base_seed", self.base_seed, numbers.Integral, "an integer"),
-            ("n0", self.n0, numbers.Integral, "an integer"),
-            ("budget_fraction", self.budget_fraction, numbers.Real, "a number"),
-            (
-                "budget_samples",
-                1 if self.budget_samples is None else self.budget_samples,
-                numbers.Integral,
-                "an integer or null",
-            ),
-            (
-                "variance_stop",
-                0 if self.variance_stop is None else self.variance_stop,
-                numbers.Real,
-                "a number or null",
-            ),
-            ("fit.iterations", fit.iterations, numbers.Integral, "an integer"),
-            ("fit.warm_iterations", fit.warm_iterations, numbers.Integral, "an integer"),
-            ("fit.lr", fit.lr, numbers.Real, "a number"),
-            ("fit.refit_growth", fit.refit_growth, numbers.Real, "a number"),
-        ):
-            if isinstance(value, bool) or not isinstance(value, kind):
-                raise TrialConfigError(f"{name} {value!r} is not {what}: fix the trial settings")
+        if isinstance(self.seed, bool) or not isinstance(self.seed, numbers.Integral):
+            raise TrialConfigError(f"seed {self.seed!r} is not an integer: fix the trial settings")
         if self.seed < 0:
             raise TrialConfigError(f"seed {self.seed} is negative: use an integer >= 0")
         if self.seed >= 2**63:
             raise TrialConfigError(
                 f"seed {self.seed} does not fit the trace's 64-bit seed column: use a seed < 2^63"
             )
-        if self.base_seed < 0:
-            raise TrialConfigError(f"base_seed {self.base_seed} is negative: use an integer >= 0")
-        if not 0 < self.budget_fraction <= 1:
-            raise TrialConfigError(
-                f"budget_fraction {self.budget_fraction} is outside (0, 1]: use e.g. 0.5"
-            )
-        if self.budget_samples is not None and self.budget_samples < 1:
-            raise TrialConfigError(
-                f"budget_samples {self.budget_samples} is not a positive number of samples: "
-                "use e.g. 109, or null for budget_fraction"
-            )
-        if self.n0 < 1:
-            raise TrialConfigError(f"n0 {self.n0} must be >= 1 (the paper uses 10)")
-        if self.fit.mode not in MODES:
-            raise TrialConfigError(
-                f"fit mode {self.fit.mode!r} is unknown: use {' or '.join(MODES)}"
-            )
+        try:  # the config's own schema, so that a setting is checked by one definition
+            check_trial_settings(self.settings(), prefix="trial settings")
+        except SettingsError as err:
+            raise TrialConfigError(str(err)) from None
         problem = precision_problem(self.fit.mode, self.fit.precision)
         if problem:
             raise TrialConfigError(problem)
         if self.stop is not None:
-            make_rule(self.stop, self.stopping)  # an unknown rule or parameter: one line
+            make_rule(self.stop, self.stopping)  # a rule its parameters cannot build: one line
+
+    def settings(self) -> dict[str, object]:
+        """The trial's settings in the form of the config's ``trial`` section plus its
+        budget and stopping rule (``gpal trial --settings-json``)."""
+        settings: dict[str, object] = {
+            "base_seed": self.base_seed,
+            "n0": self.n0,
+            "budget_fraction": self.budget_fraction,
+            "variance_stop": self.variance_stop,
+            "fit": asdict(self.fit),
+            "stop": self.stop,
+            "stopping": self.stopping,
+        }
+        if self.budget_samples is not None:
+            settings["budget_samples"] = self.budget_samples
+        return settings
 
     def as_dict(self) -> dict[str, object]:
         return asdict(self)
