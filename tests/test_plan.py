@@ -30,6 +30,8 @@ def test_a_strategy_without_horizons_takes_the_declared_ones_and_a_list_is_kept(
     assert filled["gpal"] == {"horizons": ["1", "3", "global"], "seeds": 2}
     assert filled["spiral"] == {"horizons": ["2"], "seeds": 1}
     assert filled["x"] == {}  # unknown: the workflow names its missing rule file
+    unknown = {"surfaces": ["parabola"], "strategies": {"toy": {"seeds": 6}}}
+    assert plan.trial_count(unknown) == 0  # no traceback before the workflow's message
     assert strategies["gpal"] == {"seeds": 2}  # the config itself is not changed
 
 

@@ -197,6 +197,8 @@ def test_noiseless_surface_observes_the_truth(make_surface: Factory) -> None:
         ({"fit": FitSettings(iterations="5")}, TrialConfigError, "fit.iterations: '5' is not of"),  # type: ignore[arg-type]
         ({"variance_stop": -1.0}, TrialConfigError, "variance_stop: -1.0 is less than or equal"),
         ({"n0": True}, TrialConfigError, "n0: True is not of type 'integer'"),
+        ({"n0": 10.0}, TrialConfigError, "n0: 10.0 is not of type 'integer'"),  # range(10.0)
+        ({"budget_samples": 109.0}, TrialConfigError, "budget_samples: 109.0 is not of type"),
         ({"stop": "nope"}, TrialConfigError, "stop: 'nope' is not one of"),
     ],
 )
@@ -206,6 +208,11 @@ def test_trial_config_rejects_bad_settings(kwargs: dict, error: type, text: str)
         TrialConfig(**args)
     assert text in str(err.value)
     assert "\n" not in str(err.value)
+
+
+def test_numpy_integers_are_integers() -> None:
+    config = TrialConfig("tiny", "gpal", "1", np.int64(2), base_seed=np.int64(1), n0=np.int64(3))
+    assert (config.seed, config.base_seed, config.n0) == (2, 1, 3)
 
 
 def test_run_trial_refuses_a_mismatched_surface_and_a_too_small_budget(surface7: Surface) -> None:

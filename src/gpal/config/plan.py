@@ -140,7 +140,7 @@ def horizon_problem(
 def trial_count(config: Config) -> int:
     """The number of trials the config plans."""
     return sum(
-        len(entry["horizons"]) * entry["seeds"] * len(config["surfaces"])
+        len(entry.get("horizons", ())) * entry["seeds"] * len(config["surfaces"])
         for entry in config["strategies"].values()
     )
 

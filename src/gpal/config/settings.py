@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import copy
 import math
+import numbers
 from collections.abc import Iterable, Mapping
 from functools import cache
 from pathlib import Path
@@ -195,6 +196,20 @@ def non_finite(value: object, where: str = "") -> str | None:
     return None
 
 
+def _is_integer(checker: object, instance: object) -> bool:
+    """An integer as Python means it (``numbers.Integral``, NumPy's too), never a bool or
+    a float: JSON Schema would count 10.0 as the integer 10, which a sample count, a seed
+    or an iteration count cannot be in Python (``range(10.0)`` fails)."""
+    return isinstance(instance, numbers.Integral) and not isinstance(instance, bool)
+
+
+#: JSON Schema 2020-12 with :func:`_is_integer` for the type ``integer``.
+VALIDATOR = jsonschema.validators.extend(
+    jsonschema.Draft202012Validator,
+    type_checker=jsonschema.Draft202012Validator.TYPE_CHECKER.redefine("integer", _is_integer),
+)
+
+
 def check(instance: object, schema: Mapping, prefix: str = "config") -> None:
     """Raise :class:`SettingsError` (one line) unless ``instance`` is finite and valid.
 
@@ -204,7 +219,7 @@ def check(instance: object, schema: Mapping, prefix: str = "config") -> None:
     if where:
         raise SettingsError(f"{prefix}: {where} is not a finite number: give a finite value")
     errors = sorted(
-        jsonschema.Draft202012Validator(schema).iter_errors(instance),
+        VALIDATOR(schema).iter_errors(instance),
         key=lambda e: (e.validator != "additionalProperties", list(map(str, e.path))),
     )
     if errors:

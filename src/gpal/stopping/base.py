@@ -158,9 +158,13 @@ class RuleInfo:
             if isinstance(f.default, tuple):
                 schemas[f.name] = {"$ref": "#/$defs/rule_list"}
             elif isinstance(f.default, float):
-                schemas[f.name] = {"type": "number", "exclusiveMinimum": 0}
+                schemas[f.name] = {
+                    "type": "number", "exclusiveMinimum": 0, "x-fix": "use a positive number"
+                }  # fmt: skip
             else:
-                schemas[f.name] = {"type": "integer", "minimum": 1}
+                schemas[f.name] = {
+                    "type": "integer", "minimum": 1, "x-fix": "use a positive integer"
+                }  # fmt: skip
         return schemas
 
 

@@ -25,14 +25,22 @@ class VarianceInDiskStep(Variance):
     - the target is the cell of widest predictive band (highest latent variance: the
       noise is one constant) among *every* cell within h sqrt(3) dx of the rover, visited
       ones included (the scripts score their whole disk);
-    - the next sample is the neighbour within sqrt(3) dx (the 8-neighbours and the rover's
-      own cell) nearest the target; if it is visited, the disk's unvisited cell nearest to
-      that neighbour instead (ties: lowest cell index);
-    - with no unvisited cell in the disk, where the scripts loop forever (D6), the
-      unvisited cell nearest the rover.
+    - the next sample is the cell of the 3 x 3 block around the rover (its own cell
+      included: every cell within sqrt(3) dx) nearest the target; if that cell is
+      visited, the disk's unvisited cell nearest to it instead;
+    - with no unvisited cell in the disk, the unvisited cell nearest the rover (the
+      script itself fails there: its loop over the block runs past its end).
 
-    Distances are on the map plane, in cells; on a lunar crop the scripts measure them in
-    3-D with the elevation, which this strategy does not copy.
+    What is gpal's own, not the script's:
+
+    - ties go to the lowest cell index (the script numbers cells with x1 varying fastest
+      and takes its fallback's minimum in the order of a Python set);
+    - the variance is the exact posterior's (the script's band comes from GPyTorch's
+      ``fast_pred_var``, a Lanczos approximation of rank at most 100);
+    - the trace's local columns (``rmse_local``, ``var_*_local``) are over the horizon
+      square, as for every strategy, not over the disk;
+    - a move can land outside the horizon square (to 5 cells along an axis at h = 3),
+      within the disk.
     """
 
     def candidates(self, view: StepView) -> np.ndarray:
