@@ -444,16 +444,19 @@ def _nearest(grid: Grid, prev: int, cell: int, visited: set[int]) -> bool:
     return grid.distance(prev, cell) == pytest.approx(_nearest_distance(grid, prev, visited))
 
 
-def _check_contract_moves(trace: pd.DataFrame, grid: Grid, horizon: int | None) -> None:
+def _check_contract_moves(
+    trace: pd.DataFrame, grid: Grid, horizon: int | None, reach: Callable[[int], int]
+) -> None:
     """The moves every science-driven strategy makes, whatever its rule: the initial walk
     steps to an unvisited 8-neighbour (else the nearest unvisited cell); after it, each
-    move lands inside the horizon square around the rover, or on the nearest unvisited
-    cell."""
+    move lands inside the square of half-width ``reach(horizon)`` around the rover (the
+    horizon square, for a square horizon), or on the nearest unvisited cell."""
     cells = trace["cell"].tolist()
+    square = None if horizon is None else reach(horizon)
     for k in range(1, len(cells)):
         prev, cell, visited = cells[k - 1], cells[k], set(cells[:k])
         if trace["phase"].iloc[k] == "explore":
-            inside = cell in set(grid.within(prev, horizon).tolist())
+            inside = cell in set(grid.within(prev, square).tolist())
             assert inside or _nearest(grid, prev, cell, visited), f"move {k}: {prev} -> {cell}"
         else:
             free = set(grid.neighbours(prev).tolist()) - visited
@@ -523,7 +526,8 @@ def assert_meets_the_contract(
     np.testing.assert_array_equal(trace["step"], np.arange(len(trace)))
     assert trace["rmse_true"].notna().any()  # at least one model was fitted
     if info.factory.science_driven:
-        _check_contract_moves(trace, surface.grid, parse_horizon(strategy, h))
+        reach = getattr(info.factory, "reach", lambda horizon: horizon)
+        _check_contract_moves(trace, surface.grid, parse_horizon(strategy, h), reach)
     pd.testing.assert_frame_equal(_data(run_trial(surface, config)), _data(trace))
     if strategy_run.drew:  # its own choices follow the seed
         other = run_trial(surface, replace(config, seed=2))

@@ -5,6 +5,8 @@ reference comparison re-checks a claim with the scripts' choice."""
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from gpal.strategies.base import StepView, register
@@ -39,9 +41,13 @@ class VarianceInDiskStep(Variance):
       ``fast_pred_var``, a Lanczos approximation of rank at most 100);
     - the trace's local columns (``rmse_local``, ``var_*_local``) are over the horizon
       square, as for every strategy, not over the disk;
-    - a move can land outside the horizon square (to 5 cells along an axis at h = 3),
-      within the disk.
+    - a move can land outside the horizon square, within the disk (:meth:`reach`).
     """
+
+    @staticmethod
+    def reach(horizon: int) -> int:
+        """The disk's half-width in whole cells: floor(h sqrt(3)), 5 at h = 3."""
+        return math.isqrt(3 * horizon**2)
 
     def candidates(self, view: StepView) -> np.ndarray:
         assert self.horizon is not None  # declared horizons are whole cells

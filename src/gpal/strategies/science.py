@@ -40,6 +40,13 @@ class SciencePolicy:
         inside the horizon)."""
         raise NotImplementedError
 
+    @staticmethod
+    def reach(horizon: int) -> int:
+        """How many cells along an axis a move may go from the rover, besides a drive to
+        the nearest unvisited cell: the horizon square's half-width, unless the policy's
+        horizon is another shape (the contract test checks every move against it)."""
+        return horizon
+
     def candidates(self, view: StepView) -> np.ndarray:
         """The cells the target is chosen from: the unvisited cells inside the horizon."""
         return view.unvisited(view.within_horizon())
