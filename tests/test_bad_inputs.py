@@ -417,7 +417,7 @@ CASES: dict[str, Case] = {
     ),
     # the workflow config (validated against src/gpal/config/config.schema.yaml)
     "config key typo under a strategy": Case(
-        _config(_sub('gpal: {horizons: ["1", "3", "global"], seeds: 6}', "gpal: {seedz: 6}")),
+        _config(_sub("gpal: {seeds: 6}", "gpal: {seedz: 6}")),
         ("config: unknown key 'seedz' under strategies.gpal", "allowed are fit, horizons, seeds"),
         **SNAKEMAKE,
     ),
@@ -432,7 +432,7 @@ CASES: dict[str, Case] = {
         **SNAKEMAKE,
     ),
     "config horizon 0": Case(
-        _config(_sub('gpal: {horizons: ["1", "3",', 'gpal: {horizons: ["0", "3",')),
+        _config(_sub("gpal: {seeds: 6}", 'gpal: {horizons: ["0", "3", "global"], seeds: 6}')),
         (
             "config: strategies.gpal.horizons.0",
             "'0' does not match",

@@ -11,6 +11,7 @@ import pytest
 
 from gpal.data.surfaces import Surface
 from gpal.gp.schedule import FitSettings
+from gpal.stopping import StoppingError
 from gpal.strategies import StrategyError
 from gpal.traces.schema import TIMING_COLUMNS
 from gpal.trial.seeding import stream
@@ -199,7 +200,7 @@ def test_noiseless_surface_observes_the_truth(make_surface: Factory) -> None:
         ({"n0": True}, TrialConfigError, "n0: True is not of type 'integer'"),
         ({"n0": 10.0}, TrialConfigError, "n0: 10.0 is not of type 'integer'"),  # range(10.0)
         ({"budget_samples": 109.0}, TrialConfigError, "budget_samples: 109.0 is not of type"),
-        ({"stop": "nope"}, TrialConfigError, "stop: 'nope' is not one of"),
+        ({"stop": "nope"}, StoppingError, "unknown stopping rule 'nope'"),
     ],
 )
 def test_trial_config_rejects_bad_settings(kwargs: dict, error: type, text: str) -> None:

@@ -89,8 +89,12 @@ class TrialConfig:
             raise TrialConfigError(
                 f"seed {self.seed} does not fit the trace's 64-bit seed column: use a seed < 2^63"
             )
-        try:  # the config's own schema, so that a setting is checked by one definition
-            check_trial_settings(self.settings(), prefix="trial settings")
+        # the config's own schema, so that a setting is checked by one definition; the
+        # stopping rule checks its name and parameters itself (make_rule, below), in
+        # messages that name the rule and its parameters
+        settings = {k: v for k, v in self.settings().items() if k not in ("stop", "stopping")}
+        try:
+            check_trial_settings(settings, prefix="trial settings")
         except SettingsError as err:
             raise TrialConfigError(str(err)) from None
         problem = precision_problem(self.fit.mode, self.fit.precision)
