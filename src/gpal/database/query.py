@@ -50,10 +50,9 @@ WRITING = frozenset(
 #: PRAGMA of such an option is refused; any other setting lasts only as long as the
 #: query's own read-only connection.
 WRITING_OPTION = re.compile(r"profil|log|output|path|directory|extension|external|secret", re.I)
-#: The scope keywords DuckDB's SET and RESET accept before the option's name.
-SET_SCOPES = ("GLOBAL", "SESSION", "LOCAL")
-#: The option a SET, RESET or PRAGMA statement names (its first word after the scope).
-OPTION = re.compile(rf"^\s*(?:SET|RESET|PRAGMA)\s+(?:(?:{'|'.join(SET_SCOPES)})\s+)?(\w+)", re.I)
+#: The option a SET, RESET or PRAGMA statement names: its first word, after the scope
+#: keyword (GLOBAL, SESSION or LOCAL) that a SET or RESET may put before it.
+OPTION = re.compile(r"^\s*(?:SET|RESET|PRAGMA)\s+(?:(?:GLOBAL|SESSION|LOCAL)\s+)?(\w+)", re.I)
 
 
 def writing_statement(text: str) -> str | None:
