@@ -89,12 +89,8 @@ class TrialConfig:
             raise TrialConfigError(
                 f"seed {self.seed} does not fit the trace's 64-bit seed column: use a seed < 2^63"
             )
-        # the config's own schema, so that a setting is checked by one definition; the
-        # stopping rule checks its name and parameters itself (make_rule, below), in
-        # messages that name the rule and its parameters
-        settings = {k: v for k, v in self.settings().items() if k not in ("stop", "stopping")}
-        try:
-            check_trial_settings(settings, prefix="trial settings")
+        try:  # the config's own schema, so that a setting is checked by one definition
+            check_trial_settings(self._schema_settings(), prefix="trial settings")
         except SettingsError as err:
             raise TrialConfigError(str(err)) from None
         problem = precision_problem(self.fit.mode, self.fit.precision)
@@ -103,17 +99,16 @@ class TrialConfig:
         if self.stop is not None:
             make_rule(self.stop, self.stopping)  # a rule its parameters cannot build: one line
 
-    def settings(self) -> dict[str, object]:
-        """The trial's settings in the form of the config's ``trial`` section plus its
-        budget and stopping rule (``gpal trial --settings-json``)."""
+    def _schema_settings(self) -> dict[str, object]:
+        """The settings the config schema checks, in the form of its ``trial`` section
+        plus the budget. The stopping rule is not among them: :func:`make_rule` checks its
+        name and parameters, in messages that name the rule."""
         settings: dict[str, object] = {
             "base_seed": self.base_seed,
             "n0": self.n0,
             "budget_fraction": self.budget_fraction,
             "variance_stop": self.variance_stop,
             "fit": asdict(self.fit),
-            "stop": self.stop,
-            "stopping": self.stopping,
         }
         if self.budget_samples is not None:
             settings["budget_samples"] = self.budget_samples
