@@ -74,6 +74,15 @@ def read_record(folder: Path) -> dict[str, Any] | None:
     return record
 
 
+def _way_out(remove: str, what: str) -> str:
+    """The two ways out of a refused run: a results folder of its own, or removing
+    ``remove`` to let it replace ``what``."""
+    return (
+        "give this config its own results_dir (or --config results_dir=results/NAME), or "
+        f"remove {remove} to let it replace {what}"
+    )
+
+
 def _unrecorded_problem(folder: Path, record: Mapping[str, Any]) -> str | None:
     """Why a run with ``record`` must not write into ``folder``, which has no record: it
     holds traces this run does not plan, of a study nobody recorded (its database and
@@ -86,8 +95,7 @@ def _unrecorded_problem(folder: Path, record: Mapping[str, Any]) -> str | None:
     return (
         f"{folder}/ holds {len(held)} traces and no study record ({RECORD}); this config "
         f"does not plan {len(unplanned)} of them (e.g. {unplanned[0]}), which its database "
-        f"and figures would lose: give this config its own results_dir (or --config "
-        f"results_dir=results/NAME), or remove {traces} to let it replace them"
+        f"and figures would lose: {_way_out(str(traces), 'them')}"
     )
 
 
@@ -99,10 +107,7 @@ def folder_problem(folder: Path, record: Mapping[str, Any]) -> str | None:
     dropped = set(held["trials"]) - set(record["trials"])
     # a run that plans fewer trials also needs the traces gone (_unrecorded_problem)
     remove = f"{folder / RECORD} and {folder / 'traces'}" if dropped else f"{folder / RECORD}"
-    way_out = (
-        f"give this config its own results_dir (or --config results_dir=results/NAME), or "
-        f"remove {remove} to let it replace that study"
-    )
+    way_out = _way_out(remove, "that study")
     theirs, ours = _flat(held["settings"]), _flat(record["settings"])
     keys = sorted(theirs.keys() | ours.keys())
     changed = [key for key in keys if theirs.get(key) != ours.get(key)]
